@@ -1,0 +1,32 @@
+"""Exact equilibria of the collective-choice mean-field game (Salhab, Malhamé, Le Ny 2018).
+
+Pure numpy/scipy: the discrete-time game (:class:`Game`), populations (:class:`Empirical`,
+:class:`Gaussian`, :class:`GaussianMixture`), tracking solutions, the split maps F / F_s and all
+their fixed points (:class:`Equilibrium`).
+"""
+
+from .basins import BasinCoefficients
+from .fixed_points import NoFixedPointError, fixed_points, simplex_lattice
+from .game import Game, UncontrollableWarning, controllability_rank, zoh
+from .populations import Empirical, Gaussian, GaussianMixture
+from .result import Equilibria, Equilibrium
+from .riccati import MeanPathMap, RiccatiGains, TrackingSolution
+
+__all__ = [
+    "BasinCoefficients",
+    "Empirical",
+    "Equilibria",
+    "Equilibrium",
+    "Game",
+    "Gaussian",
+    "GaussianMixture",
+    "MeanPathMap",
+    "NoFixedPointError",
+    "RiccatiGains",
+    "TrackingSolution",
+    "UncontrollableWarning",
+    "controllability_rank",
+    "fixed_points",
+    "simplex_lattice",
+    "zoh",
+]

@@ -1,0 +1,260 @@
+"""The discrete-time collective-choice game (``shared/docs/design.md`` §1).
+
+Continuous time (eq: agents dynamics, eq:sysinde):
+    dx_i/dt = A x_i + B u_i,
+    J_i = ∫_0^T q/2 |x_i − x̄|² + r/2 |u_i|² dt + M/2 min_j |x_i(T) − p_j|².
+
+Discrete time, the game every part of the project simulates and measures: dt = T/steps,
+(Ad, Bd) the exact zero-order-hold discretization of (A, B),
+    x_{i,k+1} = Ad x_{i,k} + Bd u_{i,k},                           k = 0 … K−1,
+    J_i = Σ_k dt (q/2 |x_{i,k} − x̄_k|² + r/2 |u_{i,k}|²) + M/2 min_j |x_{i,K} − p_j|²,
+with x̄_k the mean over all N agents, agent i included.
+"""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass
+from functools import cached_property
+
+import numpy as np
+from scipy.linalg import expm
+
+from ._validation import as_float_array, as_matrix, as_scalar
+from .basins import BasinCoefficients, basin_coefficients
+from .riccati import (
+    MeanPathMap,
+    RiccatiGains,
+    TrackingSolution,
+    mean_path_map,
+    riccati_gains,
+    track,
+)
+
+
+class UncontrollableWarning(UserWarning):
+    """(A, B) is not controllable: Lemma ``contr`` (agents reach the targets) may fail."""
+
+
+def controllability_rank(A: np.ndarray, B: np.ndarray) -> int:
+    """Rank of the Kalman controllability matrix [B, AB, …, A^{n−1}B] (SVD, relative tol 1e-10)."""
+    n = A.shape[0]
+    blocks = [B]
+    for _ in range(n - 1):
+        blocks.append(A @ blocks[-1])
+    C = np.hstack(blocks)
+    sv = np.linalg.svd(C, compute_uv=False)
+    return int(np.sum(sv > 1e-10 * max(sv[0], 1e-300)))
+
+
+def zoh(A: np.ndarray, B: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """Exact zero-order-hold discretization: expm([[A, B], [0, 0]] dt) = [[Ad, Bd], [0, I]]."""
+    n, m = B.shape
+    blk = np.zeros((n + m, n + m))
+    blk[:n, :n], blk[:n, n:] = A, B
+    E = expm(blk * dt)
+    return E[:n, :n].copy(), E[:n, n:].copy()
+
+
+@dataclass(frozen=True, eq=False)
+class Game:
+    """The exact discrete-time collective-choice game.
+
+    Args:
+        A: (n, n) drift matrix. A scalar is a 1×1 system.
+        B: (n, m) input matrix.
+        targets: (l, n) destinations p_1 … p_l (l ≥ 1).
+        q: weight of the social term, q ≥ 0.
+        r: control weight, r > 0.
+        M: terminal weight, M > 0.
+        T: horizon, T > 0.
+        steps: number of control steps K ≥ 1; dt = T/K.
+        check_controllable: if (A, B) is not controllable, emit an
+            :class:`UncontrollableWarning` (the game is still solved exactly; only Lemma ``contr``,
+            reaching the targets for large M, needs controllability).
+    """
+
+    A: np.ndarray
+    B: np.ndarray
+    targets: np.ndarray
+    q: float = 1.0
+    r: float = 1.0
+    M: float = 50.0
+    T: float = 1.0
+    steps: int = 100
+    check_controllable: bool = True
+
+    def __post_init__(self):
+        A = as_matrix(self.A, "A")
+        if A.shape[0] != A.shape[1]:
+            raise ValueError(f"A must be square (n, n), got shape {A.shape}")
+        n = A.shape[0]
+        B = np.asarray(self.B, dtype=float)
+        if B.ndim == 1 and n == B.shape[0]:
+            B = B[:, None]
+        B = as_matrix(B, "B", (n, None))
+        if B.shape[1] < 1:
+            raise ValueError(f"B must have at least one column, got shape {B.shape}")
+        targets = np.asarray(self.targets, dtype=float)
+        if targets.ndim == 1 and n == 1:
+            targets = targets[:, None]
+        targets = as_float_array(targets, "targets", ndim=2)
+        if targets.shape[0] < 1 or targets.shape[1] != n:
+            raise ValueError(f"targets must have shape (l, {n}) with l >= 1, got {targets.shape}")
+        object.__setattr__(self, "A", A)
+        object.__setattr__(self, "B", B)
+        object.__setattr__(self, "targets", targets)
+        object.__setattr__(self, "q", as_scalar(self.q, "q", low=0.0))
+        object.__setattr__(self, "r", as_scalar(self.r, "r", low=0.0, low_open=True))
+        object.__setattr__(self, "M", as_scalar(self.M, "M", low=0.0, low_open=True))
+        object.__setattr__(self, "T", as_scalar(self.T, "T", low=0.0, low_open=True))
+        object.__setattr__(self, "steps", as_scalar(self.steps, "steps", low=1, integer=True))
+        if self.check_controllable and controllability_rank(A, B) < n:
+            warnings.warn(
+                f"(A, B) is not controllable (controllability rank {controllability_rank(A, B)} "
+                f"< n = {n}); Lemma 'contr' does not apply: agents may not reach the targets",
+                UncontrollableWarning, stacklevel=3)
+
+    # ------------------------------------------------------------------ sizes
+    @property
+    def n(self) -> int:
+        """State dimension."""
+        return self.A.shape[0]
+
+    @property
+    def m(self) -> int:
+        """Control dimension."""
+        return self.B.shape[1]
+
+    @property
+    def l(self) -> int:  # noqa: E743
+        """Number of targets."""
+        return self.targets.shape[0]
+
+    @property
+    def dt(self) -> float:
+        return self.T / self.steps
+
+    @property
+    def times(self) -> np.ndarray:
+        """(K+1,) the grid t_k = k dt."""
+        return np.arange(self.steps + 1) * self.dt
+
+    # ------------------------------------------------------------------ discretization
+    @cached_property
+    def _zoh(self) -> tuple[np.ndarray, np.ndarray]:
+        Ad, Bd = zoh(self.A, self.B, self.dt)
+        Ad.setflags(write=False)
+        Bd.setflags(write=False)
+        return Ad, Bd
+
+    @property
+    def Ad(self) -> np.ndarray:
+        return self._zoh[0]
+
+    @property
+    def Bd(self) -> np.ndarray:
+        return self._zoh[1]
+
+    # ------------------------------------------------------------------ Riccati solutions
+    @cached_property
+    def gains(self) -> RiccatiGains:
+        """The tracking Riccati recursion Γ_k (eq:abd-1), shared by all targets."""
+        return riccati_gains(self.Ad, self.Bd, self.q * self.dt, self.r * self.dt, self.M, self.steps)
+
+    @cached_property
+    def mean_path_map(self) -> MeanPathMap:
+        """R1, R2 of the fixed-point path y_λ = R1 x̄_0 + R2 p_λ (eq:fixpoint)."""
+        return mean_path_map(self.Ad, self.Bd, self.r * self.dt, self.M, self.steps)
+
+    @cached_property
+    def basins(self) -> BasinCoefficients:
+        """β_jk, δ_jk, θ_jk, ξ_jk of the basins along fixed-point paths (eq:de0, theta1/2)."""
+        return basin_coefficients(self.gains, self.mean_path_map, self.targets, self.q * self.dt,
+                                  self.M)
+
+    def track(self, path) -> TrackingSolution:
+        """β_k^j, δ_k^j and feedforwards for tracking ``path`` (K+1, n) (Lemma lemma: tracking)."""
+        path = as_float_array(path, "path", ndim=2)
+        if path.shape != (self.steps + 1, self.n):
+            raise ValueError(f"path must have shape ({self.steps + 1}, {self.n}), got {path.shape}")
+        return track(self.gains, path, self.targets, self.q * self.dt, self.M)
+
+    def mean_path(self, xbar0, split) -> np.ndarray:
+        """(K+1, n) the fixed-point path y_λ for initial mean x̄_0 and split λ (eq:fixpoint)."""
+        split = self._check_split(split)
+        xbar0 = self._check_state(xbar0, "xbar0")
+        return self.mean_path_map.path(xbar0, split @ self.targets)
+
+    # ------------------------------------------------------------------ costs
+    def cost_parts(self, X, U, mean=None) -> dict[str, np.ndarray]:
+        """Per-agent parts of J_i: ``social`` Σ dt q/2|x−x̄|², ``control`` Σ dt r/2|u|², ``terminal``.
+
+        Args:
+            X: (K+1, N, n) states.
+            U: (K, N, m) controls.
+            mean: optional (K+1, n) path to use for x̄ (default: the realized mean of X).
+        """
+        X, U = self._check_trajectory(X, U)
+        xbar = X.mean(axis=1) if mean is None else as_float_array(mean, "mean", ndim=2)
+        if xbar.shape != (self.steps + 1, self.n):
+            raise ValueError(f"mean must have shape ({self.steps + 1}, {self.n}), got {xbar.shape}")
+        dev = X[:-1] - xbar[:-1, None, :]
+        social = 0.5 * self.q * self.dt * np.einsum("kni,kni->n", dev, dev)
+        control = 0.5 * self.r * self.dt * np.einsum("kni,kni->n", U, U)
+        terminal = 0.5 * self.M * self.terminal_distance2(X[-1]).min(axis=1)
+        return {"social": social, "control": control, "terminal": terminal}
+
+    def cost(self, X, U, mean=None) -> np.ndarray:
+        """(N,) J_i of the discrete game, x̄ the realized mean of the N agents in X (or ``mean``)."""
+        parts = self.cost_parts(X, U, mean)
+        return parts["social"] + parts["control"] + parts["terminal"]
+
+    def terminal_distance2(self, XK) -> np.ndarray:
+        """(N, l) |x_i − p_j|² for final states XK (N, n)."""
+        XK = np.asarray(XK, dtype=float)
+        return (np.einsum("ni,ni->n", XK, XK)[:, None] - 2.0 * XK @ self.targets.T
+                + np.einsum("ji,ji->j", self.targets, self.targets)[None, :]).clip(min=0.0)
+
+    def step(self, X, U) -> np.ndarray:
+        """One step of the dynamics for the whole population: X (N, n), U (N, m) → (N, n)."""
+        return X @ self.Ad.T + U @ self.Bd.T
+
+    # ------------------------------------------------------------------ equilibria
+    def fixed_points(self, population, **options):
+        """Every fixed point of the split map, sorted by social cost (ascending).
+
+        See :func:`equilibrium.fixed_points.fixed_points` for the methods and options.
+        """
+        from .fixed_points import fixed_points
+
+        return fixed_points(self, population, **options)
+
+    # ------------------------------------------------------------------ validation helpers
+    def _check_split(self, split) -> np.ndarray:
+        split = as_float_array(split, "split", ndim=1)
+        if split.shape != (self.l,):
+            raise ValueError(f"split must have shape ({self.l},), got {split.shape}")
+        return split
+
+    def _check_state(self, x, name: str) -> np.ndarray:
+        x = as_float_array(x, name, ndim=1)
+        if x.shape != (self.n,):
+            raise ValueError(f"{name} must have shape ({self.n},), got {x.shape}")
+        return x
+
+    def _check_states(self, X0, name: str = "X0") -> np.ndarray:
+        X0 = as_float_array(X0, name, ndim=2)
+        if X0.shape[1] != self.n:
+            raise ValueError(f"{name} must have shape (N, {self.n}), got {X0.shape}")
+        return X0
+
+    def _check_trajectory(self, X, U) -> tuple[np.ndarray, np.ndarray]:
+        X = as_float_array(X, "X", ndim=3)
+        U = as_float_array(U, "U", ndim=3)
+        K = self.steps
+        if X.shape[0] != K + 1 or X.shape[2] != self.n:
+            raise ValueError(f"X must have shape ({K + 1}, N, {self.n}), got {X.shape}")
+        if U.shape != (K, X.shape[1], self.m):
+            raise ValueError(f"U must have shape ({K}, {X.shape[1]}, {self.m}), got {U.shape}")
+        return X, U

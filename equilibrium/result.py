@@ -1,0 +1,112 @@
+"""A mean-field equilibrium: the split λ, the path x̂ it sustains, and the feedback laws.
+
+Given a fixed point λ of F (Empirical) or F_s (distributions), the anticipated mean path is
+x̂ = y_λ = R1 x̄_0 + R2 p_λ (Theorem ``theorem:fixedl``, Theorem ``lemma:existance11``), every agent
+picks the target of its basin (eq:da) and applies u_k = −K_k x_k − k_k^j (eq:ctr).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from functools import cached_property
+
+import numpy as np
+
+from .riccati import TrackingSolution
+
+
+@dataclass(frozen=True, eq=False)
+class Equilibrium:
+    """One fixed point of the split map and everything needed to play it.
+
+    Attributes:
+        game: the :class:`~equilibrium.game.Game`.
+        population: the population it was computed for (Empirical, Gaussian, GaussianMixture).
+        split: (l,) λ, fractions summing to 1 (Empirical: counts / N exactly).
+        mean_path: (K+1, n) x̂ = y_λ.
+        xbar0: (n,) the population mean x̄_0 (or μ_0) the path starts from.
+        residual: max_j |F(λ)_j − λ_j| (0 for an Empirical fixed point found by exact counting).
+        social_cost: population-average optimal cost (sections 3–4), the selection criterion.
+        counts: (l,) integer counts for Empirical populations, else None.
+        stability: spectral radius of the Jacobian of F_s on the simplex at λ (< 1: stable under
+            best-response iteration λ ← F_s(λ)); None for Empirical populations.
+        method: how it was found.
+    """
+
+    game: object
+    population: object
+    split: np.ndarray
+    mean_path: np.ndarray
+    xbar0: np.ndarray
+    residual: float
+    social_cost: float = float("nan")
+    counts: np.ndarray | None = None
+    stability: float | None = None
+    method: str = ""
+    info: dict = field(default_factory=dict)
+
+    @cached_property
+    def tracking(self) -> TrackingSolution:
+        """β_k^j, δ_k^j and feedforwards k_k^j for tracking x̂ (Lemma lemma: tracking)."""
+        return self.game.track(self.mean_path)
+
+    def choice(self, X0) -> np.ndarray:
+        """(N,) index of the target each initial state picks when tracking x̂ (ties → lowest)."""
+        X0 = self.game._check_states(X0)
+        return self.game.basins.choice(X0, self.xbar0, self.split)
+
+    def cost_to_go(self, X0) -> np.ndarray:
+        """(N, l) optimal tracking cost of each target: ½xᵀΓ_0x + β_0^jᵀx + δ_0^j."""
+        X0 = self.game._check_states(X0)
+        G0 = self.game.gains.Gamma[0]
+        tr = self.tracking
+        quad = 0.5 * np.einsum("ni,ij,nj->n", X0, G0, X0)
+        return quad[:, None] + X0 @ tr.beta[0].T + tr.delta[0][None, :]
+
+    def anticipated_cost(self, X0) -> np.ndarray:
+        """(N,) cost each agent expects when the population mean is exactly x̂."""
+        return self.cost_to_go(X0)[np.arange(len(X0)), self.choice(X0)]
+
+    def control(self, k: int, X, choice) -> np.ndarray:
+        """(N, m) equilibrium control at step k: u = −K_k x − k_k^{choice} (eq:ctr)."""
+        return -X @ self.game.gains.K[k].T - self.tracking.feedforward[k, choice]
+
+    def rollout(self, X0, choice=None) -> tuple[np.ndarray, np.ndarray]:
+        """Every agent plays its equilibrium feedback law from X0 (N, n).
+
+        Returns:
+            X: (K+1, N, n) states, U: (K, N, m) controls.
+        """
+        game = self.game
+        X0 = game._check_states(X0)
+        ch = self.choice(X0) if choice is None else np.asarray(choice)
+        K, N = game.steps, X0.shape[0]
+        X = np.empty((K + 1, N, game.n))
+        U = np.empty((K, N, game.m))
+        X[0] = X0
+        for k in range(K):
+            U[k] = self.control(k, X[k], ch)
+            X[k + 1] = game.step(X[k], U[k])
+        return X, U
+
+    def __repr__(self) -> str:
+        stab = "" if self.stability is None else f", stability={self.stability:.3g}"
+        return (f"Equilibrium(split={np.array2string(self.split, precision=4)}, "
+                f"social_cost={self.social_cost:.6g}, residual={self.residual:.2e}{stab}, "
+                f"method={self.method!r})")
+
+
+class Equilibria(list):
+    """The list of fixed points found (sorted by social cost), with a solver report.
+
+    Attributes:
+        message: what was searched and found.
+        n_evaluations: number of split-map evaluations.
+        method: the search method.
+    """
+
+    def __init__(self, items, *, method: str, message: str, n_evaluations: int):
+        super().__init__(items)
+        self.method = method
+        self.message = message
+        self.n_evaluations = n_evaluations
