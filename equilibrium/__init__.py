@@ -6,6 +6,7 @@ their fixed points (:class:`Equilibrium`).
 """
 
 from .basins import BasinCoefficients
+from .binary import BinaryAnalysis, binary_analysis
 from .fixed_points import NoFixedPointError, fixed_points, simplex_lattice
 from .game import Game, UncontrollableWarning, controllability_rank, zoh
 from .populations import Empirical, Gaussian, GaussianMixture
@@ -14,6 +15,7 @@ from .riccati import MeanPathMap, RiccatiGains, TrackingSolution
 
 __all__ = [
     "BasinCoefficients",
+    "BinaryAnalysis",
     "Empirical",
     "Equilibria",
     "Equilibrium",
@@ -25,6 +27,7 @@ __all__ = [
     "RiccatiGains",
     "TrackingSolution",
     "UncontrollableWarning",
+    "binary_analysis",
     "controllability_rank",
     "fixed_points",
     "simplex_lattice",
