@@ -1,0 +1,303 @@
+"""Command line: ``collective-choice <command> [options]`` (also ``python -m experiments``).
+
+Commands and the functions they dispatch to (imported only when the command runs):
+
+  epsilon  experiments.epsilon_study:main(args)  ε-Nash study over N × seed × setting × method
+  solve    experiments.solve:main(args)          equilibria of a game preset
+  paper    experiments.paper:main(args)          the paper's experiments and figures
+  render   experiments.render:main(args)         render episodes of the environment
+
+A command module may define ``add_arguments(parser)`` to add its own options to its subcommand;
+without it, ``solve`` / ``paper`` / ``render`` accept any extra arguments, passed on as
+``args.extra``. For ``epsilon`` the options below are defined here and resolved into an
+:class:`experiments.config.EpsilonStudyConfig`, passed as ``args.study``: values given on the
+command line override those of ``--config`` (a file or a preset of ``experiments/presets/``).
+Sweep-time options that are not part of the study itself stay on ``args``: ``address``,
+``resume``, ``overwrite``, ``progress``.
+
+Exit codes: 0 success, 1 failure reported by the command, 2 usage or configuration error (also
+when a command is not available yet).
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import re
+import sys
+from collections.abc import Callable, Sequence
+from typing import Any
+
+from experiments.config import (
+    ConfigError,
+    EpsilonStudyConfig,
+    dumps_toml,
+    from_mapping,
+    load_mapping,
+    preset_names,
+    preset_path,
+    to_mapping,
+)
+
+__all__ = ["COMMANDS", "build_parser", "epsilon_config_from_args", "main"]
+
+#: command -> (module implementing ``main(args)``, one-line help)
+COMMANDS: dict[str, tuple[str, str]] = {
+    "epsilon": ("experiments.epsilon_study", "ε-Nash study: exact and RL ε over N × seeds"),
+    "solve": ("experiments.solve", "compute the equilibria of a game preset"),
+    "paper": ("experiments.paper", "reproduce the paper's experiments and figures"),
+    "render": ("experiments.render", "render episodes of the environment"),
+}
+
+EXIT_USAGE = 2
+
+
+class _NotAvailable(Exception):
+    pass
+
+
+def _int_list(text: str) -> list[int]:
+    """Parse ``"10"``, ``"10,100"`` or an inclusive range ``"0-4"`` into ints."""
+    out: list[int] = []
+    for part in (p.strip() for p in text.split(",")):
+        match = re.fullmatch(r"(\d+)-(\d+)", part)
+        if match and int(match[1]) <= int(match[2]):
+            out.extend(range(int(match[1]), int(match[2]) + 1))
+            continue
+        try:
+            out.append(int(part))
+        except ValueError:
+            raise argparse.ArgumentTypeError(
+                f"expected integers like 10, 10,100 or a range 0-4; got {text!r}"
+            ) from None
+    return out
+
+
+def _str_list(text: str) -> list[str]:
+    return [p.strip() for p in text.split(",") if p.strip()]
+
+
+def _flatten(values: Sequence[Sequence[Any]] | None) -> list[Any] | None:
+    if values is None:
+        return None
+    return [v for group in values for v in group]
+
+
+def add_epsilon_arguments(parser: argparse.ArgumentParser) -> None:
+    """The options of ``collective-choice epsilon`` (lists: space- or comma-separated)."""
+    g = parser.add_argument_group("study (override --config)")
+    g.add_argument(
+        "--config",
+        metavar="FILE|PRESET",
+        help="TOML/YAML config file, or the name of a shipped preset "
+        f"({', '.join(preset_names()) or 'none'})",
+    )
+    g.add_argument("--preset", help="game preset name (equilibrium/presets.py)")
+    g.add_argument("--n-agents", nargs="+", type=_int_list, metavar="N", help="population sizes")
+    g.add_argument(
+        "--seeds", nargs="+", type=_int_list, metavar="S", help="run seeds, e.g. 0 1 2 or 0-9"
+    )
+    g.add_argument("--n-seeds", type=int, help="number of seeds (instead of --seeds)")
+    g.add_argument("--base-seed", type=int, help="first seed with --n-seeds (default 0)")
+    g.add_argument(
+        "--settings",
+        nargs="+",
+        type=_str_list,
+        metavar="SETTING",
+        help="known (initial states known, paper section 3) and/or distribution (section 4)",
+    )
+    g.add_argument(
+        "--methods", nargs="+", type=_str_list, metavar="M", help="exact, ppo, sac, td3, ..."
+    )
+    g.add_argument("--rl-profile", choices=["quick", "full"], help="RL training budget")
+    r = parser.add_argument_group("execution")
+    r.add_argument("--backend", choices=["local", "ray"], help="local process pool or Ray")
+    r.add_argument("--address", help="Ray cluster address (implies --backend ray)")
+    r.add_argument("--workers", type=int, help="local worker processes / Ray CPUs")
+    r.add_argument("--out", metavar="DIR", help="output directory of the sweep")
+    r.add_argument("--resume", action="store_true", help="continue a sweep in --out")
+    r.add_argument(
+        "--overwrite", action="store_true", help="discard an existing sweep in --out first"
+    )
+    r.add_argument("--no-progress", action="store_true", help="no progress bar")
+    r.add_argument(
+        "--dry-run",
+        action="store_true",
+        help="print the resolved config and the task count, run nothing",
+    )
+
+
+def epsilon_config_from_args(args: argparse.Namespace) -> EpsilonStudyConfig:
+    """Resolve ``--config`` plus command-line overrides into an :class:`EpsilonStudyConfig`.
+
+    Raises ConfigError (with the offending key) for invalid values, unknown config files or
+    presets, and an unknown game preset (checked against ``equilibrium.presets`` when that
+    module is importable).
+    """
+    mapping: dict[str, Any] = {}
+    where = "command line"
+    if args.config:
+        path = preset_path(args.config) if _looks_like_preset(args.config) else args.config
+        mapping = load_mapping(path)
+        where = f"{path} + command line"
+    overrides = {
+        "preset": args.preset,
+        "n_agents": _flatten(args.n_agents),
+        "seeds": _flatten(args.seeds),
+        "n_seeds": args.n_seeds,
+        "base_seed": args.base_seed,
+        "settings": _flatten(args.settings),
+        "methods": _flatten(args.methods),
+        "rl_profile": args.rl_profile,
+        "backend": args.backend,
+        "workers": args.workers,
+        "out": args.out,
+    }
+    if args.address and args.backend == "local":
+        raise ConfigError("--address is a Ray cluster address; it needs --backend ray")
+    if args.address and args.backend is None:
+        overrides["backend"] = "ray"
+    # Seeds given one way on the command line replace seeds given the other way in the file.
+    if overrides["seeds"] is not None:
+        mapping.pop("n_seeds", None)
+        mapping.pop("base_seed", None)
+    if overrides["n_seeds"] is not None or overrides["base_seed"] is not None:
+        mapping.pop("seeds", None)
+    mapping.update({k: v for k, v in overrides.items() if v is not None})
+    if "preset" not in mapping:
+        raise ConfigError(
+            "no game preset given: pass --preset NAME or --config FILE|PRESET "
+            f"(config presets: {', '.join(preset_names())})"
+        )
+    config = from_mapping(EpsilonStudyConfig, mapping, where=where)
+    _check_game_preset(config.preset)
+    return config
+
+
+def _looks_like_preset(text: str) -> bool:
+    from pathlib import Path
+
+    path = Path(text)
+    return not path.exists() and path.suffix.lower() not in (".toml", ".yaml", ".yml")
+
+
+def _check_game_preset(name: str) -> None:
+    """Check ``name`` against ``equilibrium.presets.PRESETS`` if that registry is available."""
+    try:
+        presets = importlib.import_module("equilibrium.presets")
+    except ImportError:
+        return
+    registry = getattr(presets, "PRESETS", None)
+    if isinstance(registry, dict) and name not in registry:
+        import difflib
+
+        close = difflib.get_close_matches(name, list(registry), n=1)
+        hint = f"; did you mean {close[0]!r}?" if close else ""
+        known = ", ".join(sorted(registry))
+        raise ConfigError(f"preset: unknown game preset {name!r}{hint} (game presets: {known})")
+
+
+def _command_module(command: str) -> Any:
+    """Import the module of ``command``; ``_NotAvailable`` if that module does not exist yet."""
+    module_name = COMMANDS[command][0]
+    try:
+        return importlib.import_module(module_name)
+    except ModuleNotFoundError as exc:
+        if exc.name == module_name:
+            raise _NotAvailable(module_name) from None
+        raise  # the module exists but one of its imports is missing: a real error
+
+
+def build_parser(hooks: dict[str, Callable[[argparse.ArgumentParser], None]] | None = None):
+    """The argument parser; ``hooks[command](subparser)`` adds a command module's options."""
+    from importlib import metadata
+
+    try:
+        version = metadata.version("collective-choice")
+    except metadata.PackageNotFoundError:
+        version = "source tree"
+    parser = argparse.ArgumentParser(
+        prog="collective-choice",
+        description="The collective-choice mean-field game benchmark (Salhab, Malhamé, Le Ny).",
+    )
+    parser.add_argument("--version", action="version", version=f"%(prog)s {version}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for command, (_module, help_text) in COMMANDS.items():
+        p = sub.add_parser(command, help=help_text, description=help_text)
+        if command == "epsilon":
+            add_epsilon_arguments(p)
+        if hooks and command in hooks:
+            hooks[command](p)
+    return parser
+
+
+def _find_command(argv: Sequence[str]) -> str | None:
+    for token in argv:
+        if token in COMMANDS:
+            return token
+        if not token.startswith("-"):
+            return None
+    return None
+
+
+def _error(command: str | None, message: str) -> int:
+    prog = "collective-choice" + (f" {command}" if command else "")
+    print(f"{prog}: error: {message}", file=sys.stderr)
+    return EXIT_USAGE
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``collective-choice`` console script; returns the exit code."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    command = _find_command(argv)
+    hooks: dict[str, Callable[[argparse.ArgumentParser], None]] = {}
+    module = None
+    if command is not None:
+        try:
+            module = _command_module(command)
+        except _NotAvailable:
+            module = None
+        if module is not None and hasattr(module, "add_arguments"):
+            hooks[command] = module.add_arguments
+    parser = build_parser(hooks)
+    strict = command == "epsilon" or command in hooks
+    if strict:
+        args = parser.parse_args(argv)
+        args.extra = []
+    else:
+        args, extra = parser.parse_known_args(argv)
+        args.extra = extra
+    if args.command is None:
+        parser.print_help()
+        return EXIT_USAGE
+
+    if command == "epsilon":
+        try:
+            args.study = epsilon_config_from_args(args)
+        except ConfigError as exc:
+            return _error(command, str(exc))
+        args.progress = not args.no_progress
+        if args.dry_run:
+            tasks = args.study.tasks()
+            print(dumps_toml(to_mapping(args.study, drop_none=True)), end="")
+            print(f"# {len(tasks)} task(s) -> {args.study.out}")
+            return 0
+
+    if module is None:
+        module_name = COMMANDS[command][0]
+        return _error(
+            command,
+            f"not yet available: the command is implemented by {module_name}.main(args), "
+            f"and {module_name.replace('.', '/')}.py does not exist yet",
+        )
+    entry = getattr(module, "main", None)
+    if not callable(entry):
+        return _error(command, f"{COMMANDS[command][0]} defines no main(args) function")
+    try:
+        code = entry(args)
+    except ConfigError as exc:
+        return _error(command, str(exc))
+    except KeyboardInterrupt:
+        print("interrupted; finished tasks are saved (continue with --resume)", file=sys.stderr)
+        return 130
+    return 0 if code is None else int(code)
