@@ -250,11 +250,19 @@ def grid(
 
 
 def callable_name(fn: Callable[..., Any]) -> str:
-    """``"module:qualname"`` of a function (how ``run.json`` records the task function)."""
+    """``"module:qualname"`` of a function (how ``run.json`` records the task function).
+
+    A function of a module run with ``python -m package.module`` is named after that module,
+    not ``__main__``, so the same function has the same name however the module was started.
+    """
     module = getattr(fn, "__module__", None)
     qualname = getattr(fn, "__qualname__", None)
     if not module or not qualname:
         raise TypeError(f"task function must be a named function, got {fn!r}")
+    if module == "__main__":
+        spec = getattr(sys.modules.get("__main__"), "__spec__", None)
+        if spec is not None and spec.name and spec.name != "__main__":
+            module = spec.name
     return f"{module}:{qualname}"
 
 
@@ -273,8 +281,9 @@ def resolve_callable(spec: str | Callable[..., Any]) -> Callable[..., Any]:
     return obj
 
 
-def _check_importable(fn: Callable[..., Any]) -> str:
-    """The name of ``fn``, checking that worker processes can import it by that name."""
+def _check_importable(fn: Callable[..., Any]) -> tuple[str, Callable[..., Any]]:
+    """Name of ``fn`` and the function workers get by importing that name (checked to be ``fn``,
+    or for a ``python -m`` main module, the same function of the module imported normally)."""
     name = callable_name(fn)
     qualname = name.partition(":")[2]
     hint = (
@@ -287,9 +296,17 @@ def _check_importable(fn: Callable[..., Any]) -> str:
         resolved = resolve_callable(name)
     except Exception as exc:
         raise TypeError(f"{name} cannot be imported by name ({exc}); {hint}") from exc
-    if resolved is not fn and getattr(resolved, "__wrapped__", None) is not fn:
-        raise TypeError(f"{name} does not resolve to the given function; {hint}")
-    return name
+    same_main_function = (
+        getattr(fn, "__module__", None) == "__main__"
+        and getattr(resolved, "__qualname__", None) == fn.__qualname__
+        and getattr(getattr(resolved, "__code__", None), "co_filename", None)
+        == getattr(getattr(fn, "__code__", None), "co_filename", None)
+    )
+    if resolved is fn or getattr(resolved, "__wrapped__", None) is fn:
+        return name, fn
+    if same_main_function:
+        return name, resolved
+    raise TypeError(f"{name} does not resolve to the given function; {hint}")
 
 
 def _error_info(exc: BaseException) -> dict[str, str]:
@@ -686,7 +703,10 @@ def run_sweep(
         raise ValueError("resume and overwrite are mutually exclusive")
     fn_obj = resolve_callable(fn)
     in_process = backend == "local" and workers == 1
-    fn_name = callable_name(fn_obj) if in_process else _check_importable(fn_obj)
+    if in_process:
+        fn_name = callable_name(fn_obj)
+    else:
+        fn_name, fn_obj = _check_importable(fn_obj)
 
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -729,6 +749,9 @@ def run_sweep(
             "git": env["git"],
         }
         history = list(previous.get("invocations", [])) if previous else []
+        for old in history:
+            if old.get("status") == "running":  # we hold the lock, so that process is gone
+                old["status"] = "aborted"
         history.append(invocation)
         config_data = jsonable(_config_mapping(config), "config") if config is not None else None
         run_info: dict[str, Any] = {
