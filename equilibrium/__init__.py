@@ -7,6 +7,16 @@ their fixed points (:class:`Equilibrium`).
 
 from .basins import BasinCoefficients
 from .binary import BinaryAnalysis, binary_analysis
+from .exploitability import (
+    DeviationGains,
+    ExploitabilityResult,
+    InterimEstimate,
+    best_responses,
+    deviation_gains,
+    exploitability,
+    interim_exploitability,
+    interim_monte_carlo,
+)
 from .fixed_points import NoFixedPointError, fixed_points, simplex_lattice
 from .game import Game, UncontrollableWarning, controllability_rank, zoh
 from .populations import Empirical, Gaussian, GaussianMixture
@@ -16,20 +26,28 @@ from .riccati import MeanPathMap, RiccatiGains, TrackingSolution
 __all__ = [
     "BasinCoefficients",
     "BinaryAnalysis",
+    "DeviationGains",
     "Empirical",
     "Equilibria",
     "Equilibrium",
+    "ExploitabilityResult",
     "Game",
     "Gaussian",
     "GaussianMixture",
+    "InterimEstimate",
     "MeanPathMap",
     "NoFixedPointError",
     "RiccatiGains",
     "TrackingSolution",
     "UncontrollableWarning",
+    "best_responses",
     "binary_analysis",
     "controllability_rank",
+    "deviation_gains",
+    "exploitability",
     "fixed_points",
+    "interim_exploitability",
+    "interim_monte_carlo",
     "simplex_lattice",
     "zoh",
 ]
