@@ -48,6 +48,7 @@ __all__ = [
     "Policy",
     "RandomPolicy",
     "no_social_game",
+    "rollout_env",
 ]
 
 
@@ -96,6 +97,25 @@ class ObservationLayout:
     def for_game(cls, game: Game) -> ObservationLayout:
         """The minimal layout [x (n), t] of a game."""
         return cls(n=game.n, steps=game.steps)
+
+    @classmethod
+    def for_mode(cls, mode: str, n: int, l: int, steps: int) -> ObservationLayout:
+        """The layout of an observation mode of ``collective_choice_v0`` (and the deviation env).
+
+        ``local`` (x, τ); ``mean`` (x, τ, x̄); ``paper`` (x, τ, z, λ); ``full`` (x, τ, x̄, z, λ, x̂).
+        """
+        sizes = {"local": n + 1, "mean": 2 * n + 1, "paper": 2 * n + l + 1, "full": 4 * n + l + 1}
+        if mode not in sizes:
+            raise ValueError(f"mode must be one of {sorted(sizes)}, got {mode!r}")
+        mean_start = n + 1 if mode in ("mean", "full") else None
+        return cls(n=n, steps=steps, state_start=0, time_index=n, mean_start=mean_start, size=sizes[mode])
+
+    @classmethod
+    def from_env(cls, env) -> ObservationLayout:
+        """The layout of an env that has ``game`` and ``observation_mode`` attributes (unwrapped)."""
+        base = getattr(env, "unwrapped", env)
+        game = base.game
+        return cls.for_mode(base.observation_mode, game.n, game.l, game.steps)
 
     def decode(self, obs) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
         """``obs`` (N, d) → k (N,) ints in 0…K, X (N, n) float64, x̄ (N, n) or None."""
@@ -415,3 +435,30 @@ class RandomPolicy(Policy):
     def control(self, k, X) -> np.ndarray:
         N = np.asarray(X).shape[0]
         return self.rng.uniform(self.low, self.high, size=(N, self.game.m))
+
+
+def rollout_env(policy, env, X0=None, seed: int | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Play ``policy`` (a dict → dict callable) for every agent of a ``collective_choice_v0`` ParallelEnv.
+
+    Resets ``env`` (from ``X0`` (N, n) if given, through ``options={"X0": X0}``), steps until the
+    episode ends and returns the realized trajectory, as the env simulated it:
+
+    Returns:
+        X: (k_end+1, N, n) states, U: (k_end, N, m) applied controls (after the env's clipping),
+        R: (k_end, N) rewards.
+    """
+    observations, _ = env.reset(seed=seed, options=None if X0 is None else {"X0": np.asarray(X0)})
+    names = list(env.agents)
+    base = getattr(env, "unwrapped", env)
+    Xs = [np.array(base.states, dtype=np.float64)]
+    Us, Rs = [], []
+    bound = np.asarray(getattr(base, "action_bound", np.inf), dtype=np.float64)
+    clip = bool(getattr(base, "clip_actions", False))
+    while env.agents:
+        actions = policy(observations)
+        U = np.stack([np.asarray(actions[a], dtype=np.float64) for a in names])
+        observations, rewards, _, _, _ = env.step(actions)
+        Us.append(np.clip(U, -bound, bound) if clip else U)
+        Rs.append(np.array([rewards[a] for a in names]))
+        Xs.append(np.array(base.states, dtype=np.float64))
+    return np.stack(Xs), np.stack(Us), np.stack(Rs)

@@ -1,0 +1,361 @@
+"""Parameter-sharing learners: all N agents of ``collective_choice_v0`` learn one shared policy.
+
+The standard PettingZoo → stable-baselines3 route: the ParallelEnv (actions rescaled to [−1, 1] by
+:class:`ScaledActions`) becomes a vector env whose entries are the agents
+(SuperSuit ``pettingzoo_env_to_vec_env_v1``), several copies are concatenated
+(``concat_vec_envs_v1(..., base_class="stable_baselines3")``), wrapped by ``VecMonitor`` and
+``VecNormalize`` (observations and rewards), and one PPO policy is trained on the experience of
+every agent. SuperSuit 3.11's ConcatVecEnv has no ``seed()`` method, which stable-baselines3 2.x
+calls; :class:`SeedableSB3VecEnv` (a subclass of SuperSuit's SB3 wrapper) adds it, passing the seed to
+the next reset. The horizon is a termination in ``collective_choice_v0`` and SuperSuit does not
+report ``TimeLimit.truncated``, so PPO does not bootstrap past step K (correct: the game ends).
+
+Evaluation (:func:`evaluate_shared`) plays the learned policy deterministically for every agent from
+fresh initial states X0 ~ P0 and reports, per episode, against the exact mean-field equilibria of
+the same finite population (all fixed points of F for Empirical(X0), paper section 3):
+
+* the learned split: fractions of agents ending nearest each target;
+* the distance of the learned mean path x̄ to the MFG path x̂ = y_λ of the *closest* equilibrium
+  (RMS over k of |x̄_k − x̂_k|, and the max over k), with that equilibrium's split;
+* the exploitability of the learned joint behaviour from the ε oracle in trajectories mode
+  (:func:`equilibrium.exploitability.best_responses`): with "local" observations (x_i, τ) the
+  learned policy ignores the others, so the oracle is exact; with "mean" observations it is the
+  first-order (1/N-accurate) exploitability (the others would react to a deviation through x̄);
+* for reference, the equilibrium's own ε and costs (lowest-social-cost fixed point) on the same X0.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+from gymnasium import spaces
+from pettingzoo.utils import BaseParallelWrapper
+
+from equilibrium import Empirical
+from equilibrium.presets import preset as get_preset
+
+from . import _sb3
+from .evaluation import mean_ci
+from .policies import ObservationLayout, Policy, rollout_env
+from .profiles import TrainingProfile
+from .profiles import profile as get_profile
+
+__all__ = ["ScaledActions", "SeedableSB3VecEnv", "SharedLearner", "SharedPolicy", "SharedResult", "SharedTask",
+           "evaluate_shared", "make_shared_vec_env", "train_shared"]
+
+
+class ScaledActions(BaseParallelWrapper):
+    """Actions in [−1, 1]^m for every agent, mapped to the physical box: u = b · clip(a, −1, 1)."""
+
+    def __init__(self, env):
+        super().__init__(env)
+        base = env.unwrapped
+        self.bound = np.asarray(base.action_bound, dtype=np.float64)
+        self._space = spaces.Box(-1.0, 1.0, shape=(base.game.m,), dtype=np.float32)
+
+    def action_space(self, agent):
+        self.env.action_space(agent)  # validates the agent name
+        return self._space
+
+    def reset(self, seed=None, options=None):
+        return self.env.reset(seed=seed, options=options)
+
+    def step(self, actions):
+        b = self.bound
+        return self.env.step({a: b * np.clip(np.asarray(u, dtype=np.float64), -1.0, 1.0)
+                              for a, u in actions.items()})
+
+    @property
+    def agents(self):
+        return self.env.agents
+
+    @property
+    def possible_agents(self):
+        return self.env.possible_agents
+
+
+def _seedable_class():
+    from supersuit.vector.sb3_vector_wrapper import SB3VecEnvWrapper
+
+    class SeedableSB3VecEnv(SB3VecEnvWrapper):
+        """SuperSuit's SB3 wrapper with the ``seed()`` stable-baselines3 2.x expects.
+
+        The seed is applied at the next reset (SB3 semantics): copy c of the concatenated env is
+        reset with seed + c, and within a copy the env draws all N initial states from its Generator.
+        """
+
+        def __init__(self, venv):
+            super().__init__(venv)
+            self._pending_seed = None
+
+        def seed(self, seed=None):
+            self._pending_seed = seed
+            return [None if seed is None else seed + i for i in range(self.num_envs)]
+
+        def get_attr(self, attr_name, indices=None):
+            if attr_name == "render_mode":  # SuperSuit's ConcatVecEnv raises here; it has one mode
+                return [self.render_mode] * self.num_envs
+            return super().get_attr(attr_name, indices)
+
+        def reset(self, seed=None, options=None):
+            seed = self._pending_seed if seed is None else seed
+            self._pending_seed = None
+            observations, self.reset_infos = self.venv.reset(seed=seed, options=options)
+            return observations
+
+    return SeedableSB3VecEnv
+
+
+def SeedableSB3VecEnv(venv):
+    """Wrap a SuperSuit ConcatVecEnv for stable-baselines3 (with a working ``seed()``)."""
+    return _seedable_class()(venv)
+
+
+@dataclass(frozen=True)
+class SharedTask:
+    """What the shared learner plays: preset, N, observation mode and optional game overrides.
+
+    Attributes:
+        n_agents: N.
+        preset: a preset name of :mod:`equilibrium.presets`.
+        observation: "local" (x_i, τ) or "mean" (x_i, τ, x̄_k).
+        steps: optional override of the preset's number of steps K.
+    """
+
+    n_agents: int
+    preset: str = "paper_binary"
+    observation: str = "local"
+    steps: int | None = None
+
+    def __post_init__(self):
+        if isinstance(self.n_agents, bool) or not isinstance(self.n_agents, int) or self.n_agents < 1:
+            raise ValueError(f"n_agents must be an integer >= 1, got {self.n_agents!r}")
+        if self.observation not in ("local", "mean"):
+            raise ValueError(f"observation must be 'local' or 'mean', got {self.observation!r}")
+        get_preset(self.preset)
+
+    def game(self):
+        p = get_preset(self.preset)
+        return p.game() if self.steps is None else p.game(steps=self.steps)
+
+    def population(self):
+        return get_preset(self.preset).population()
+
+    def make_env(self, scaled: bool = True, **kw):
+        """The ParallelEnv (float32 observations), actions in [−1, 1] when ``scaled``."""
+        from envs import collective_choice_v0
+
+        env = collective_choice_v0.parallel_env(n_agents=self.n_agents, game=self.game(),
+                                                population=self.population(), observation=self.observation, **kw)
+        return ScaledActions(env) if scaled else env
+
+
+def make_shared_vec_env(task: SharedTask, n_envs: int = 1, seed: int | None = None, normalize: bool = True,
+                        gamma: float = 1.0):
+    """SuperSuit vector env of ``n_envs`` copies × N agents, with VecMonitor and VecNormalize."""
+    import supersuit as ss
+    from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
+
+    venv = ss.pettingzoo_env_to_vec_env_v1(task.make_env())
+    venv = ss.concat_vec_envs_v1(venv, int(n_envs), num_cpus=0, base_class="stable_baselines3")
+    venv = SeedableSB3VecEnv(venv.venv)
+    venv = VecMonitor(venv)
+    if seed is not None:
+        venv.seed(seed)
+    if normalize:
+        venv = VecNormalize(venv, norm_obs=True, norm_reward=True, gamma=gamma)
+    return venv
+
+
+class SharedPolicy(Policy):
+    """The learned shared policy as a :class:`Policy`: obs → VecNormalize stats → PPO mean → b · a."""
+
+    def __init__(self, game, model, vecnorm, observation: str, bound):
+        layout = ObservationLayout.for_mode(observation, game.n, game.l, game.steps)
+        super().__init__(game, layout=layout)
+        self.model = model
+        self.vecnorm = vecnorm
+        self.observation = observation
+        self.bound = np.asarray(bound, dtype=np.float64)
+
+    def act(self, obs) -> np.ndarray:
+        a, _ = self.model.predict(_sb3.normalize_obs(self.vecnorm, np.asarray(obs, dtype=np.float32)),
+                                  deterministic=True)
+        return self.bound * np.clip(np.asarray(a, dtype=np.float64), -1.0, 1.0)
+
+    def control(self, k, X) -> np.ndarray:
+        X = np.asarray(X, dtype=np.float64)
+        return self.act(self.layout.encode(k, X, dtype=np.float32))
+
+
+@dataclass
+class SharedLearner:
+    """A trained shared policy with its task and training record (see :func:`train_shared`)."""
+
+    task: SharedTask
+    model: object
+    vecnorm: object
+    seed: int
+    timesteps: int
+    wall_time: float
+    profile: str
+    extra: dict = field(default_factory=dict)
+
+    def policy(self, env=None) -> SharedPolicy:
+        base = (env or self.task.make_env(scaled=False)).unwrapped
+        return SharedPolicy(base.game, self.model, self.vecnorm, self.task.observation, base.action_bound)
+
+    def save(self, path) -> Path:
+        """Write ``model.zip``, ``vecnormalize.pkl`` and ``meta.json`` into the directory ``path``."""
+        path = Path(path)
+        path.mkdir(parents=True, exist_ok=True)
+        self.model.save(path / "model.zip")
+        if self.vecnorm is not None:
+            self.vecnorm.save(str(path / "vecnormalize.pkl"))
+        meta = {"kind": "shared", "task": asdict(self.task), "seed": self.seed, "timesteps": self.timesteps,
+                "wall_time": self.wall_time, "profile": self.profile, "extra": self.extra}
+        (path / "meta.json").write_text(json.dumps(meta, indent=2))
+        return path
+
+    @classmethod
+    def load(cls, path) -> SharedLearner:
+        from stable_baselines3 import PPO
+        from stable_baselines3.common.vec_env import VecNormalize
+
+        _sb3.configure_torch(1)
+        path = Path(path)
+        meta = json.loads((path / "meta.json").read_text())
+        task = SharedTask(**meta["task"])
+        vecnorm = None
+        if (path / "vecnormalize.pkl").exists():
+            vecnorm = VecNormalize.load(str(path / "vecnormalize.pkl"), make_shared_vec_env(task, normalize=False))
+            vecnorm.training = False
+            vecnorm.norm_reward = False
+        model = PPO.load(path / "model.zip", device="cpu")
+        return cls(task=task, model=model, vecnorm=vecnorm, seed=meta["seed"], timesteps=meta["timesteps"],
+                   wall_time=meta["wall_time"], profile=meta["profile"], extra=meta.get("extra", {}))
+
+
+def train_shared(task: SharedTask, profile: str | TrainingProfile = "quick", seed: int = 0, *,
+                 timesteps: int | None = None, tensorboard_log: str | None = None, progress_bar: bool = False,
+                 verbose: int = 0, torch_threads: int = 1) -> SharedLearner:
+    """Train one PPO policy shared by all N agents (module docstring).
+
+    Args:
+        task: the :class:`SharedTask`.
+        profile: a :class:`TrainingProfile` or its name; uses ``shared_timesteps``, ``shared_n_envs``,
+            ``shared_kwargs``.
+        seed: seeds PPO (torch, numpy) and the envs' initial-state draws.
+        timesteps: override of the budget (agent-steps: each env step of the N-agent game counts N).
+        tensorboard_log: directory for TensorBoard (None: off; ignored with a warning if not installed).
+        progress_bar: show SB3's progress bar (needs tqdm and rich; else ignored with a warning).
+    """
+    from stable_baselines3 import PPO
+
+    prof = get_profile(profile)
+    _sb3.configure_torch(torch_threads)
+    kw = dict(prof.shared_kwargs)
+    kw["policy_kwargs"] = dict(kw.get("policy_kwargs", {}))
+    gamma = kw.get("gamma", 1.0)
+    venv = make_shared_vec_env(task, prof.shared_n_envs, seed=seed, gamma=gamma)
+    total = int(prof.shared_timesteps if timesteps is None else timesteps)
+    model = PPO("MlpPolicy", venv, seed=seed, verbose=verbose, device="cpu",
+                tensorboard_log=_sb3.tensorboard_log_dir(tensorboard_log), **kw)
+    t0 = time.perf_counter()
+    model.learn(total_timesteps=total, progress_bar=_sb3.progress_bar_enabled(progress_bar),
+                tb_log_name=f"shared_ppo_N{task.n_agents}_s{seed}")
+    wall = time.perf_counter() - t0
+    venv.training = False
+    venv.norm_reward = False
+    return SharedLearner(task=task, model=model, vecnorm=venv, seed=seed, timesteps=int(model.num_timesteps),
+                         wall_time=wall, profile=prof.name)
+
+
+@dataclass(frozen=True)
+class SharedResult:
+    """Evaluation of a shared policy (stable field names; arrays are per episode).
+
+    Attributes:
+        n_agents, n_episodes, timesteps, wall_time: sizes and training record.
+        learned_split: (l,) mean fraction of agents ending nearest each target.
+        mfg_split: (l,) mean split of the closest equilibrium (by mean-path distance).
+        mean_path_rms: mean over episodes of RMS_k |x̄_k − x̂_k| to the closest equilibrium path.
+        mean_path_max: mean over episodes of max_k |x̄_k − x̂_k|.
+        exploitability_mean, exploitability_ci_low, exploitability_ci_high: mean ε over agents and
+            episodes of the learned joint behaviour (t-interval over episodes).
+        exploitability_max: mean over episodes of max_i ε_i.
+        mfg_exploitability_mean: mean ε of the equilibrium policy on the same X0.
+        learned_cost_mean, mfg_cost_mean: mean J_i of the learned behaviour and of the equilibrium.
+        per_episode: dict of (E,) arrays: rms, eps_mean, eps_max, mfg_eps_mean, learned_cost, mfg_cost.
+    """
+
+    n_agents: int
+    n_episodes: int
+    timesteps: int
+    wall_time: float
+    learned_split: np.ndarray
+    mfg_split: np.ndarray
+    mean_path_rms: float
+    mean_path_max: float
+    exploitability_mean: float
+    exploitability_ci_low: float
+    exploitability_ci_high: float
+    exploitability_max: float
+    mfg_exploitability_mean: float
+    learned_cost_mean: float
+    mfg_cost_mean: float
+    per_episode: dict = field(default_factory=dict, repr=False)
+
+    def summary(self) -> dict:
+        d = {k: v for k, v in asdict(self).items() if k != "per_episode"}
+        d["learned_split"] = np.asarray(self.learned_split).tolist()
+        d["mfg_split"] = np.asarray(self.mfg_split).tolist()
+        return d
+
+
+def evaluate_shared(learner: SharedLearner, n_episodes: int | None = None, seed: int = 12345) -> SharedResult:
+    """Play the shared policy for every agent on ``n_episodes`` fresh X0 ~ P0 (module docstring)."""
+    from equilibrium.exploitability import best_responses
+
+    prof = get_profile(learner.profile) if learner.profile in ("test", "quick", "full") else None
+    E = int(n_episodes if n_episodes is not None else (prof.eval_episodes if prof else 20))
+    if E < 2:
+        raise ValueError(f"n_episodes must be >= 2, got {E}")
+    env = learner.task.make_env(scaled=False, dtype=np.float32)
+    base = env.unwrapped
+    game, pop, N = base.game, base.population, learner.task.n_agents
+    policy = learner.policy(env)
+    rng = np.random.default_rng(seed)
+    l = game.l
+    split = np.zeros((E, l))
+    mfg_split = np.zeros((E, l))
+    rms, mx, eps_mean, eps_max, mfg_eps, cost, mfg_cost = (np.zeros(E) for _ in range(7))
+    for e in range(E):
+        X0 = pop.sample(N, rng)
+        X, U, _ = rollout_env(policy, env, X0)
+        split[e] = np.bincount(game.terminal_distance2(X[-1]).argmin(axis=1), minlength=l) / N
+        xbar = X.mean(axis=1)
+        eqs = game.fixed_points(Empirical(X0))
+        d = [np.linalg.norm(xbar - q.mean_path, axis=1) for q in eqs]
+        best = int(np.argmin([np.sqrt(np.mean(di ** 2)) for di in d]))
+        rms[e], mx[e] = np.sqrt(np.mean(d[best] ** 2)), d[best].max()
+        mfg_split[e] = eqs[best].split
+        br = best_responses(game, trajectories=(X, U))
+        eps_mean[e], eps_max[e] = br.eps.mean(), br.eps.max()
+        cost[e] = br.equilibrium_cost.mean()
+        ref = best_responses(game, eqs[0], X0)
+        mfg_eps[e], mfg_cost[e] = ref.eps.mean(), ref.equilibrium_cost.mean()
+    m, lo, hi = mean_ci(eps_mean)
+    return SharedResult(
+        n_agents=N, n_episodes=E, timesteps=learner.timesteps, wall_time=learner.wall_time,
+        learned_split=split.mean(axis=0), mfg_split=mfg_split.mean(axis=0),
+        mean_path_rms=float(rms.mean()), mean_path_max=float(mx.mean()),
+        exploitability_mean=m, exploitability_ci_low=lo, exploitability_ci_high=hi,
+        exploitability_max=float(eps_max.mean()), mfg_exploitability_mean=float(mfg_eps.mean()),
+        learned_cost_mean=float(cost.mean()), mfg_cost_mean=float(mfg_cost.mean()),
+        per_episode={"rms": rms, "eps_mean": eps_mean, "eps_max": eps_max, "mfg_eps_mean": mfg_eps,
+                     "learned_cost": cost, "mfg_cost": mfg_cost})
