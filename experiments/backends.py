@@ -15,6 +15,7 @@ imported when the Ray backend is created.
 from __future__ import annotations
 
 import concurrent.futures as cf
+import contextlib
 import multiprocessing
 import os
 import sys
@@ -84,13 +85,20 @@ class Backend:
         return {"backend": self.name}
 
     def close(self) -> None:
-        """Release workers (idempotent)."""
+        """Release workers (idempotent), waiting for running calls."""
+
+    def _abort(self) -> None:
+        """Release workers without waiting (after an error or Ctrl-C)."""
+        self.close()
 
     def __enter__(self) -> Backend:
         return self
 
-    def __exit__(self, *exc: object) -> None:
-        self.close()
+    def __exit__(self, exc_type: object, *exc: object) -> None:
+        if exc_type is None:
+            self.close()
+        else:
+            self._abort()
 
 
 class InProcessBackend(Backend):
@@ -189,9 +197,7 @@ class PoolBackend(Backend):
                 except Exception as exc:  # BrokenProcessPool, unpicklable result, ...
                     yield index, exc
         except BaseException:
-            for future in futures:
-                future.cancel()
-            self._pool.shutdown(wait=False, cancel_futures=True)
+            self._abort()
             raise
 
     def describe(self) -> dict[str, Any]:
@@ -204,8 +210,18 @@ class PoolBackend(Backend):
             "max_tasks_per_child": self.max_tasks_per_child,
         }
 
+    def _abort(self) -> None:
+        """Stop now (Ctrl-C): cancel queued calls and terminate running workers."""
+        procs = dict(getattr(self._pool, "_processes", None) or {})
+        self._pool.shutdown(wait=False, cancel_futures=True)
+        for proc in procs.values():  # private attribute: best effort, checked above
+            with contextlib.suppress(Exception):
+                proc.terminate()
+        self._aborted = True
+
     def close(self) -> None:
-        self._pool.shutdown(wait=True, cancel_futures=True)
+        if not getattr(self, "_aborted", False):
+            self._pool.shutdown(wait=True, cancel_futures=True)
 
 
 def _code_roots(objects: Sequence[Any]) -> list[str]:

@@ -39,7 +39,7 @@ from experiments.config import (
     to_mapping,
 )
 
-__all__ = ["COMMANDS", "build_parser", "epsilon_config_from_args", "main"]
+__all__ = ["COMMANDS", "build_parser", "epsilon_config_from_args", "main", "sweep_options"]
 
 #: command -> (module implementing ``main(args)``, one-line help)
 COMMANDS: dict[str, tuple[str, str]] = {
@@ -172,6 +172,26 @@ def epsilon_config_from_args(args: argparse.Namespace) -> EpsilonStudyConfig:
     config = from_mapping(EpsilonStudyConfig, mapping, where=where)
     _check_game_preset(config.preset)
     return config
+
+
+def sweep_options(args: argparse.Namespace) -> dict[str, Any]:
+    """Keyword arguments of :func:`experiments.sweep.run_sweep` from parsed ``epsilon`` args.
+
+    For ``experiments.epsilon_study.main(args)``::
+
+        study = args.study
+        run_sweep(study.tasks(), task_fn, study.out, **sweep_options(args))
+    """
+    study: EpsilonStudyConfig = args.study
+    return {
+        "backend": study.backend,
+        "workers": study.workers,
+        "address": args.address,
+        "resume": args.resume,
+        "overwrite": args.overwrite,
+        "progress": args.progress,
+        "config": study,
+    }
 
 
 def _looks_like_preset(text: str) -> bool:

@@ -89,8 +89,11 @@ def jsonable(value: Any, where: str = "value") -> Any:
     Raises TypeError naming ``where`` for anything else (so a task's bad row is reported
     precisely). Non-finite floats are kept (Python's JSON writes them as ``NaN`` / ``Infinity``).
     """
-    if value is None or isinstance(value, (bool, int, float, str)):
+    if value is None or type(value) in (bool, int, float, str):
         return value
+    for kind in (bool, int, float, str):  # subclasses (np.float64, IntEnum, ...) -> plain
+        if isinstance(value, kind):
+            return kind(value)
     if isinstance(value, Mapping):
         out = {}
         for k, v in value.items():

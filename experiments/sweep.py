@@ -96,12 +96,15 @@ _LOCK_FILE = ".lock"
 
 def _freeze_param(value: Any, where: str) -> Any:
     """Validate a parameter value: None/bool/int/float/str, or (nested) lists/tuples of them."""
-    if value is None or isinstance(value, (bool, int, str)):
+    if value is None or type(value) in (bool, int, str):
         return value
     if isinstance(value, float):
         if not math.isfinite(value):
             raise ValueError(f"{where}: parameter values must be finite, got {value!r}")
-        return value
+        return float(value)
+    for kind in (bool, int, str):  # subclasses (IntEnum, StrEnum, ...) -> plain values
+        if isinstance(value, kind):
+            return kind(value)
     if isinstance(value, (list, tuple)):
         return tuple(_freeze_param(v, f"{where}[{i}]") for i, v in enumerate(value))
     module = type(value).__module__

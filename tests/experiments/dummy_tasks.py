@@ -64,6 +64,13 @@ def dying_task(task: Task) -> dict:
     return square_task(task)
 
 
+def interrupting_task(task: Task) -> dict:
+    """Raises KeyboardInterrupt (as Ctrl-C would) for seed 2."""
+    if task.seed == 2:
+        raise KeyboardInterrupt
+    return square_task(task)
+
+
 def bad_row_task(task: Task) -> object:
     """Returns rows the sweep must reject, depending on ``task['kind']``."""
     kind = task["kind"]

@@ -304,6 +304,18 @@ def test_cli_preset_config_address_and_errors():
         parse_epsilon("--preset", "scalar_binary", "--workers", "0")
 
 
+def test_cli_sweep_options():
+    args = cli.build_parser().parse_args(
+        ["epsilon", "--preset", "scalar_binary", "--address", "auto", "--resume", "--no-progress"]
+    )
+    args.study = cli.epsilon_config_from_args(args)
+    args.progress = not args.no_progress
+    opts = cli.sweep_options(args)
+    assert opts["backend"] == "ray" and opts["address"] == "auto" and opts["resume"] is True
+    assert opts["progress"] is False and opts["overwrite"] is False
+    assert opts["config"] is args.study
+
+
 def test_cli_unknown_game_preset_is_reported():
     pytest.importorskip("equilibrium.presets")
     with pytest.raises(ConfigError, match="unknown game preset 'scalar_binry'"):

@@ -33,6 +33,7 @@ from tests.experiments.dummy_tasks import (
     bad_row_task,
     dying_task,
     flaky_task,
+    interrupting_task,
     logged_task,
     logged_tasks,
     square_task,
@@ -326,6 +327,37 @@ def test_invalid_rows_become_errors(tmp_path):
     assert statuses == {k: "ok" if k == "fine" else "error" for k in kinds}
     fine = result.records[-1]["row"]
     assert fine == {"kind": "fine", "arr": [0, 1, 2], "flag": True}
+
+
+@pytest.mark.parametrize("workers", [1, 2])
+def test_keyboard_interrupt_keeps_finished_tasks_and_marks_run(tmp_path, workers):
+    tasks = grid({"n": [1]}, seeds=range(4))
+    out = tmp_path / "out"
+    with pytest.raises(KeyboardInterrupt):
+        run_sweep(tasks, interrupting_task, out, workers=workers, **QUIET)
+    info = json.loads((out / "run.json").read_text())
+    assert info["status"] == "interrupted" and info["invocations"][0]["status"] == "interrupted"
+    done = [r is not None for r in load_records(out)]
+    assert done[2] is False
+    if workers == 1:
+        assert done == [True, True, False, False]
+    assert not (out / "results.csv").exists()
+
+
+def test_empty_sweep_writes_header_only_csv(tmp_path):
+    result = run_sweep([], square_task, tmp_path / "o", **QUIET)
+    assert result.ok and result.records == []
+    assert (tmp_path / "o/results.csv").read_text().splitlines() == [
+        "task_id,status,seed,wall_time,error"
+    ]
+
+
+def test_numpy_subclass_values_are_stored_as_plain_python(tmp_path):
+    t = Task({"w": np.float64(0.5), "k": np.int32(3), "b": np.bool_(True)})
+    assert [type(v) for _, v in t.params] == [bool, int, float]
+    record = run_task(t, square_task)
+    assert record["status"] == "ok"
+    assert all(type(v) in (int, float, str) for v in record["row"].values())
 
 
 # --- sweep directory protections -------------------------------------------------------------
