@@ -16,6 +16,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from numpy.polynomial.legendre import leggauss
 from scipy.integrate import solve_ivp
 from scipy.linalg import expm, solve_continuous_are
@@ -520,11 +522,15 @@ PRE_ASYMPTOTIC = {("paper_three_targets", "theta")}
 
 def test_discrete_game_converges_to_continuous_formulas(system):
     """Errors of the discrete game (equilibrium.Game, steps K) against the continuous formulas for
-    K = 50 … 800: fitted orders (observed, rounded) are ≈ 1.00 for Γ_0, β_jk, δ_jk, ξ_jk, θ_jk
-    and ≈ 2.00 for P, R_1, R_2 (max over the grid). A second check that does not depend on the
-    error being in its asymptotic regime: the Richardson extrapolation 2 X(2K) − X(K) removes the
-    O(dt) term, so its error must converge at order ≈ 2 (fitted in [1.7, 2.3]) for every
-    first-order quantity: this fails if the discrete and continuous limits differ."""
+    K = 100 … 3200 (relative max-errors; P, R_1, R_2 as the max over the grid t_k = k dt).
+
+    Observed fitted orders (printed with -s): Γ_0 1.00–1.01, δ_jk 1.00–1.02, ξ_jk 0.99–1.00,
+    θ_jk 1.03–1.04 (0.82 for the three-target system, pre-asymptotic, see PRE_ASYMPTOTIC),
+    β_jk 1.06–1.12 (a large O(dt²) term: local orders fall from 1.3 to 1.02 over the range),
+    and 2.000 for P, R_1, R_2. A second check that does not need the asymptotic regime: the
+    Richardson extrapolation 2 X(2K) − X(K) removes the O(dt) term, so its error must converge
+    at order ≈ 2 (observed 2.00; asserted in [1.7, 2.3]) for every first-order quantity; this
+    fails if the discrete and continuous limits differ."""
     game_mod = pytest.importorskip("equilibrium.game")
     name, spec, cg = system
     errors: dict[str, list[float]] = {}
@@ -574,3 +580,18 @@ def test_from_game_reads_the_discrete_game():
     for key in ("A", "B", "targets"):
         np.testing.assert_array_equal(getattr(cg, key), spec[key])
     assert (cg.q, cg.r, cg.M, cg.T) == (spec["q"], spec["r"], spec["M"], spec["T"])
+
+
+@settings(max_examples=15, deadline=None)
+@given(a=st.floats(-1.0, 1.0), b=st.floats(0.2, 2.0), q=st.floats(0.1, 5.0),
+       r=st.floats(0.2, 5.0), M=st.floats(1.0, 100.0), T=st.floats(0.2, 3.0))
+def test_scalar_game_xi_sign_remark(a, b, q, r, M, T):
+    """Remark after Theorem theorem:fixed1: for n = 1, ξ_12 (p_1 − p_2) ≥ 0 (Φ, Φ_P are positive
+    exponentials), and θ_12, β_12 have the signs the explicit formulas give for scalars:
+    β_12 = M Φ(0,T)(p_2 − p_1) and ξ_12 (p_1 − p_2) = Mq/r (p_1 − p_2)² ∫∫ Ψ R_2 with Ψ, R_2 > 0."""
+    g = ContinuousGame(A=[[a]], B=[[b]], targets=[[-1.0], [1.5]], q=q, r=r, M=M, T=T)
+    bc = g.basin_coefficients()
+    p1, p2 = -1.0, 1.5
+    assert bc.xi[0, 1, 0] * (p1 - p2) > 0
+    assert bc.beta[0, 1, 0] * (p2 - p1) > 0
+    assert g.R2(T)[0, 0] > 0 and g.R1(T)[0, 0] > 0
