@@ -371,7 +371,9 @@ class ContinuousGame:
             path: a callable t ↦ x̂(t) (shape (n,)), or samples (K+1, n) of x̂ at ``times``.
             times: (K+1,) increasing sample times covering [0, T]; default the uniform grid
                 t_k = k T / K.
-            kind: interpolation of samples, "cubic" (not-a-knot spline) or "linear".
+            kind: interpolation of samples, "cubic" (not-a-knot spline) or "linear". "linear"
+                has a kink at every sample, where the adaptive solver must shrink its steps:
+                it is markedly slower for many samples.
 
         β_k(T) = −M p_k, δ_k(T) = M |p_k|² / 2.  Explicitly (eq:beta)
         β_k(t) = −M Φ(t, T) p_k + q ∫_T^t Φ(t, σ) x̂(σ) dσ.
