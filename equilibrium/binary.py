@@ -102,12 +102,15 @@ class BinaryAnalysis:
 def binary_analysis(game, population: Gaussian | None = None) -> BinaryAnalysis:
     """Compute :class:`BinaryAnalysis` for a two-target ``game`` and optional Gaussian ``population``.
 
-    The covariance of ``population`` defines σ² and S(Σ_0); its mean is not used (S is a region
-    of means).
+    ``game`` is a discrete :class:`~equilibrium.game.Game` (exact coefficients of the simulated
+    game) or a :class:`~equilibrium.continuous.ContinuousGame` (the paper's formulas). The
+    covariance of ``population`` defines σ² and S(Σ_0); its mean is not used (S is a region of
+    means).
     """
-    if game.l != 2:
-        raise ValueError(f"binary_analysis needs a game with l = 2 targets, got l = {game.l}")
-    bc = game.basins
+    l = game.targets.shape[0]
+    if l != 2:
+        raise ValueError(f"binary_analysis needs a game with l = 2 targets, got l = {l}")
+    bc = game.basins if hasattr(game, "basins") else game.basin_coefficients()
     p1, p2 = game.targets
     beta12 = bc.beta[0, 1].copy()
     theta12 = bc.theta[0, 1].copy()
@@ -118,8 +121,8 @@ def binary_analysis(game, population: Gaussian | None = None) -> BinaryAnalysis:
     if population is not None:
         if not isinstance(population, Gaussian):
             raise TypeError(f"population must be a Gaussian, got {type(population).__name__}")
-        if population.n != game.n:
-            raise ValueError(f"population has dimension {population.n}, the game has n = {game.n}")
+        if population.n != game.targets.shape[1]:
+            raise ValueError(f"population has dimension {population.n}, the game has n = {game.targets.shape[1]}")
         sigma2 = float(beta12 @ population.cov @ beta12)
         if slope > 0 and sigma2 < slope**2 / (2 * np.pi):
             if sigma2 > 0:

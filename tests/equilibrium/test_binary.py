@@ -129,3 +129,19 @@ def test_errors():
     game = preset("paper_binary").game()
     with pytest.raises(ValueError, match="dimension"):
         binary_analysis(game, Gaussian([0.0], [[1.0]]))
+
+
+def test_continuous_region_is_the_limit_of_the_discrete_one():
+    """S(Σ0) from the paper's continuous formulas vs the discrete game as dt → 0 (first order)."""
+    from equilibrium.continuous import from_game
+
+    p = preset("paper_binary")
+    pop = p.population()
+    cont = binary_analysis(from_game(p.game()), pop)
+    errs = []
+    for steps in (100, 200, 400):
+        disc = binary_analysis(p.game(steps=steps), pop)
+        errs.append(abs(disc.b / disc.normal[0] - cont.b / cont.normal[0]))
+    assert errs[0] > errs[1] > errs[2]
+    order = np.log2(errs[0] / errs[1]), np.log2(errs[1] / errs[2])
+    assert all(0.8 < o < 1.2 for o in order), order
