@@ -75,6 +75,31 @@ def as_psd(value, name: str, n: int, tol: float = 1e-10) -> np.ndarray:
     return cov
 
 
+def as_system(A, B, targets) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Validate the dynamics (A (n, n), B (n, m)) and the targets (l, n) of a game.
+
+    A scalar A is a 1×1 system; a 1-D B of length n is one input column; 1-D targets are scalar
+    destinations when n = 1.
+    """
+    A = as_matrix(A, "A")
+    if A.shape[0] != A.shape[1]:
+        raise ValueError(f"A must be square (n, n), got shape {A.shape}")
+    n = A.shape[0]
+    B = np.asarray(B, dtype=float)
+    if B.ndim == 1 and B.shape[0] == n:
+        B = B[:, None]
+    B = as_matrix(B, "B", (n, None))
+    if B.shape[1] < 1:
+        raise ValueError(f"B must have at least one column, got shape {B.shape}")
+    targets = np.asarray(targets, dtype=float)
+    if targets.ndim == 1 and n == 1:
+        targets = targets[:, None]
+    targets = as_float_array(targets, "targets", ndim=2)
+    if targets.shape[0] < 1 or targets.shape[1] != n:
+        raise ValueError(f"targets must have shape (l, {n}) with l >= 1, got {targets.shape}")
+    return A, B, targets
+
+
 def _shape_str(shape) -> str:
     return "(" + ", ".join("*" if s is None else str(s) for s in shape) + ")"
 

@@ -47,7 +47,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 from scipy.interpolate import CubicSpline
 
-from ._validation import as_float_array, as_matrix, as_scalar, as_vector
+from ._validation import as_matrix, as_scalar, as_system, as_vector
 
 __all__ = [
     "ContinuousBasinCoefficients",
@@ -190,22 +190,7 @@ class ContinuousGame:
     atol: float = 1e-14
 
     def __post_init__(self) -> None:
-        A = as_matrix(self.A, "A")
-        n = A.shape[0]
-        if A.shape != (n, n):
-            raise ValueError(f"A must be square (n, n), got shape {A.shape}")
-        B = np.asarray(self.B, dtype=float)
-        if B.ndim == 1 and B.shape[0] == n:
-            B = B[:, None]
-        B = as_matrix(B, "B", (n, None))
-        if B.shape[1] < 1:
-            raise ValueError(f"B must have at least one column, got shape {B.shape}")
-        targets = np.asarray(self.targets, dtype=float)
-        if targets.ndim == 1 and n == 1:
-            targets = targets[:, None]
-        targets = as_float_array(targets, "targets", ndim=2)
-        if targets.shape[0] < 1 or targets.shape[1] != n:
-            raise ValueError(f"targets must have shape (l, {n}) with l >= 1, got {targets.shape}")
+        A, B, targets = as_system(self.A, self.B, self.targets)
         set_ = object.__setattr__
         set_(self, "A", A)
         set_(self, "B", B)

@@ -20,7 +20,7 @@ from functools import cached_property
 import numpy as np
 from scipy.linalg import expm
 
-from ._validation import as_float_array, as_matrix, as_scalar
+from ._validation import as_float_array, as_scalar, as_system
 from .basins import BasinCoefficients, basin_coefficients
 from .riccati import (
     MeanPathMap,
@@ -85,22 +85,8 @@ class Game:
     check_controllable: bool = True
 
     def __post_init__(self):
-        A = as_matrix(self.A, "A")
-        if A.shape[0] != A.shape[1]:
-            raise ValueError(f"A must be square (n, n), got shape {A.shape}")
+        A, B, targets = as_system(self.A, self.B, self.targets)
         n = A.shape[0]
-        B = np.asarray(self.B, dtype=float)
-        if B.ndim == 1 and n == B.shape[0]:
-            B = B[:, None]
-        B = as_matrix(B, "B", (n, None))
-        if B.shape[1] < 1:
-            raise ValueError(f"B must have at least one column, got shape {B.shape}")
-        targets = np.asarray(self.targets, dtype=float)
-        if targets.ndim == 1 and n == 1:
-            targets = targets[:, None]
-        targets = as_float_array(targets, "targets", ndim=2)
-        if targets.shape[0] < 1 or targets.shape[1] != n:
-            raise ValueError(f"targets must have shape (l, {n}) with l >= 1, got {targets.shape}")
         object.__setattr__(self, "A", A)
         object.__setattr__(self, "B", B)
         object.__setattr__(self, "targets", targets)
