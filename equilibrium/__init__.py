@@ -7,6 +7,7 @@ their fixed points (:class:`Equilibrium`).
 
 from .basins import BasinCoefficients
 from .binary import BinaryAnalysis, binary_analysis
+from .continuous import ContinuousGame
 from .exploitability import (
     DeviationGains,
     ExploitabilityResult,
@@ -26,6 +27,7 @@ from .riccati import MeanPathMap, RiccatiGains, TrackingSolution
 __all__ = [
     "BasinCoefficients",
     "BinaryAnalysis",
+    "ContinuousGame",
     "DeviationGains",
     "Empirical",
     "Equilibria",
