@@ -1,0 +1,58 @@
+"""Parameter sharing on N = 4 end to end (tiny budget: nothing is expected to be learned)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+pytest.importorskip("supersuit")
+
+from agents.policies import rollout_env
+from agents.shared import SharedLearner, SharedTask, evaluate_shared, make_shared_vec_env, train_shared
+from equilibrium.exploitability import best_responses
+
+
+@pytest.fixture(scope="module")
+def learner():
+    return train_shared(SharedTask(n_agents=4), "test", seed=0)
+
+
+def test_shared_vec_env_layout_and_seeding():
+    venv = make_shared_vec_env(SharedTask(n_agents=4), n_envs=2, seed=5, normalize=False)
+    assert venv.num_envs == 8  # 2 copies × 4 agents
+    a = venv.reset()
+    venv.seed(5)
+    b = venv.reset()
+    venv.seed(6)
+    c = venv.reset()
+    np.testing.assert_array_equal(a, b)
+    assert not np.array_equal(a, c)
+
+
+def test_shared_end_to_end(learner, tmp_path):
+    assert learner.timesteps >= 2048
+    res = evaluate_shared(learner, n_episodes=3, seed=1)
+    assert res.n_agents == 4 and res.n_episodes == 3
+    assert res.learned_split.shape == (2,) and res.learned_split.sum() == pytest.approx(1.0)
+    assert res.mfg_split.sum() == pytest.approx(1.0)
+    assert np.isfinite(res.mean_path_rms) and res.mean_path_max >= res.mean_path_rms - 1e-12
+    assert res.exploitability_ci_low <= res.exploitability_mean <= res.exploitability_ci_high
+    assert np.all(res.per_episode["eps_mean"] >= -1e-9)
+    # independent check of one episode's learned cost: the env's rewards
+    env = learner.task.make_env(scaled=False)
+    X0 = learner.task.population().sample(4, np.random.default_rng(0))
+    X, U, R = rollout_env(learner.policy(env), env, X0)
+    br = best_responses(env.unwrapped.game, trajectories=(X, U))
+    np.testing.assert_allclose(br.equilibrium_cost, -R.sum(axis=0), rtol=1e-9)
+    # the Policy's own rollout (Game.step, float32 observations encoded by the layout) is the env's
+    Xr, _Ur = learner.policy(env).rollout(env.unwrapped.game, X0)
+    np.testing.assert_allclose(Xr, X, rtol=0, atol=1e-9)
+
+
+def test_shared_save_load_identical_actions(learner, tmp_path):
+    learner.save(tmp_path / "shared")
+    back = SharedLearner.load(tmp_path / "shared")
+    assert back.task == learner.task and back.timesteps == learner.timesteps
+    X = np.random.default_rng(2).normal(0, 8, size=(16, 2))
+    for k in (0, 50, 99):
+        np.testing.assert_array_equal(back.policy().control(k, X), learner.policy().control(k, X))
