@@ -40,7 +40,9 @@ full precision (``equilibrium_action()`` returns float64 so that replaying the e
 ``Box`` of float32 (``dtype=np.float64`` for exact comparisons). With x the deviator's state, τ = k/K,
 x̄_k the realized mean of all N agents, z = the mean of the others' initial states, λ the equilibrium
 split, x̂_k the equilibrium's anticipated mean and e_c the one-hot vector of the deviator's equilibrium
-target (its basin, eq:da). The first four modes have the layout of ``collective_choice_v0``:
+target (its basin, eq:da; with ``others``, the target nearest to where that policy would take it).
+The first four modes have the layout of ``collective_choice_v0`` (and of
+``agents.ObservationLayout.for_mode``); "target" has x̄_k at the same place as "mean":
 
 | ``observation`` | vector                      | size        |
 |-----------------|-----------------------------|-------------|
