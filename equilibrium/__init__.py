@@ -20,11 +20,13 @@ from .exploitability import (
 )
 from .fixed_points import NoFixedPointError, fixed_points, simplex_lattice
 from .game import Game, UncontrollableWarning, controllability_rank, zoh
+from .nonuniform import AgentType, NonuniformGame
 from .populations import Empirical, Gaussian, GaussianMixture
 from .result import Equilibria, Equilibrium
 from .riccati import MeanPathMap, RiccatiGains, TrackingSolution
 
 __all__ = [
+    "AgentType",
     "BasinCoefficients",
     "BinaryAnalysis",
     "ContinuousGame",
@@ -39,6 +41,7 @@ __all__ = [
     "InterimEstimate",
     "MeanPathMap",
     "NoFixedPointError",
+    "NonuniformGame",
     "RiccatiGains",
     "TrackingSolution",
     "UncontrollableWarning",
