@@ -49,12 +49,17 @@ __all__ = ["ScaledActions", "SeedableSB3VecEnv", "SharedLearner", "SharedPolicy"
 
 
 class ScaledActions(BaseParallelWrapper):
-    """Actions in [−1, 1]^m for every agent, mapped to the physical box: u = b · clip(a, −1, 1)."""
+    """Actions in [−1, 1]^m for every agent, mapped to physical units: u = b · clip(a, −1, 1).
 
-    def __init__(self, env):
+    ``scale``: b (scalar or (m,)); default the env's action bound (the box of ``collective_choice_v0``).
+    """
+
+    def __init__(self, env, scale=None):
         super().__init__(env)
         base = env.unwrapped
-        self.bound = np.asarray(base.action_bound, dtype=np.float64)
+        bound = np.asarray(base.action_bound, dtype=np.float64)
+        self.bound = bound if scale is None else np.broadcast_to(np.asarray(scale, dtype=np.float64),
+                                                                 bound.shape).copy()
         self._space = spaces.Box(-1.0, 1.0, shape=(base.game.m,), dtype=np.float32)
 
     def action_space(self, agent):
@@ -124,12 +129,17 @@ class SharedTask:
         preset: a preset name of :mod:`equilibrium.presets`.
         observation: "local" (x_i, τ) or "mean" (x_i, τ, x̄_k).
         steps: optional override of the preset's number of steps K.
+        action_scale: physical size b of the learner's action a ∈ [−1, 1]^m (u = b a); None: the
+            env's action bound (≈ 8 × the typical equilibrium control on paper_binary, which makes
+            precise control hard to learn); 50 covers every equilibrium and best-response control
+            of paper_binary (their largest |u| component is ≈ 40).
     """
 
     n_agents: int
     preset: str = "paper_binary"
     observation: str = "local"
     steps: int | None = None
+    action_scale: float | None = 50.0
 
     def __post_init__(self):
         if isinstance(self.n_agents, bool) or not isinstance(self.n_agents, int) or self.n_agents < 1:
@@ -151,7 +161,7 @@ class SharedTask:
 
         env = collective_choice_v0.parallel_env(n_agents=self.n_agents, game=self.game(),
                                                 population=self.population(), observation=self.observation, **kw)
-        return ScaledActions(env) if scaled else env
+        return ScaledActions(env, self.action_scale) if scaled else env
 
 
 def make_shared_vec_env(task: SharedTask, n_envs: int = 1, seed: int | None = None, normalize: bool = True,
@@ -207,7 +217,8 @@ class SharedLearner:
 
     def policy(self, env=None) -> SharedPolicy:
         base = (env or self.task.make_env(scaled=False)).unwrapped
-        return SharedPolicy(base.game, self.model, self.vecnorm, self.task.observation, base.action_bound)
+        scale = base.action_bound if self.task.action_scale is None else self.task.action_scale
+        return SharedPolicy(base.game, self.model, self.vecnorm, self.task.observation, scale)
 
     def save(self, path) -> Path:
         """Write ``model.zip``, ``vecnormalize.pkl`` and ``meta.json`` into the directory ``path``."""

@@ -1,0 +1,365 @@
+"""RL deviators: PPO, SAC and TD3 (stable-baselines3) trained against the MFG population.
+
+One agent of the N-agent game learns while the other N − 1 play the mean-field equilibrium
+(the Gymnasium deviation env ``envs.deviation``, id ``collective_choice/Deviation-v0``). The
+learned policy is then evaluated *paired* (:mod:`agents.evaluation`): on the same initial states it
+is compared with the equilibrium policy and with the exact best response of the ε oracle, so its
+gain and its share of the exact gain ε are known with confidence intervals.
+
+Pipeline (all switchable):
+
+* :class:`DeviationTask` — what is played: preset, N, initial states ("resample": section 4,
+  a fresh X0 ~ P0 per episode, the others playing the distribution's equilibrium; "fixed":
+  section 3, one X0 and the equilibrium of Empirical(X0)), observation mode, residual form.
+* Residual form (:class:`ResidualAction`): the learner outputs a correction a ∈ [−1, 1]^m and the
+  env receives a_eq + ρ a, a_eq the deviator's equilibrium action at its current state (both in the
+  env's scaled units, u = b ⊙ clip(·, −1, 1)); a = 0 is the equilibrium, so the learner starts at
+  gain 0 and only has to find the improvement (the exact gain is ≲ 1 % of the cost at N ≥ 5).
+* Observation and reward normalization (``VecNormalize``; the statistics are frozen and saved
+  with the model), γ = 1 (finite horizon, :mod:`agents.profiles`), seeds for torch, numpy and the
+  env draws, TensorBoard logging and a progress bar (optional, off by default).
+* :func:`evaluate_deviator` → :class:`~agents.evaluation.PairedEvaluation` over evaluation episodes
+  whose seeds are disjoint from training's (``eval_seed``).
+
+``python -m agents.rl_table`` produces the measured table of ``docs/rl_table.md``.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+
+from . import _sb3
+from .evaluation import PairedEvaluation, paired_evaluation
+from .profiles import TrainingProfile
+from .profiles import profile as get_profile
+
+__all__ = [
+    "DeviationTask",
+    "Deviator",
+    "ResidualAction",
+    "evaluate_deviator",
+    "evaluate_policy_deviation",
+    "train_deviator",
+]
+
+
+class ResidualAction(gym.ActionWrapper):
+    """Residual policy form: env action = a_eq + ρ ⊙ a, with the correction a ∈ [−1, 1]^m learned.
+
+    Two choices of the base action a_eq (both in the env's [−1, 1] units, both giving exactly the
+    equilibrium when a = 0):
+
+    * ``base="feedback"``: ``env.unwrapped.equilibrium_action()``, the deviator's equilibrium
+      feedback u = −K_k x − k_k^c at its *current* state (eq:ctr). The feedback fights any lasting
+      deviation: K_k grows to ≈ M Bdᵀ/(r dt + M|Bd|²) at the horizon, so holding the agent near
+      another target than c needs a correction of the size of the whole action box (ρ ≳ 1.1 on the
+      paper's binary set-up); ρ = 2 makes every action reachable.
+    * ``base="nominal"``: the equilibrium control sequence along the deviator's own equilibrium
+      trajectory from its initial state (open loop, computed at reset with
+      ``Equilibrium.rollout``); corrections accumulate instead of being fought, and the exact best
+      response needs |a_br − a_nom| ≲ 0.3 there.
+
+    ρ = ``scale`` (scalar or (m,)); the env clips a_eq + ρ a to [−1, 1] and scales to physical units.
+    """
+
+    BASES = ("feedback", "nominal")
+
+    def __init__(self, env: gym.Env, scale=1.0, base: str = "feedback"):
+        super().__init__(env)
+        if base not in self.BASES:
+            raise ValueError(f"base must be one of {self.BASES}, got {base!r}")
+        m = env.action_space.shape[0]
+        self.scale = np.broadcast_to(np.asarray(scale, dtype=np.float64), (m,)).copy()
+        if not np.all(np.isfinite(self.scale)) or np.any(self.scale <= 0):
+            raise ValueError(f"scale must be positive and finite, got {scale!r}")
+        self.base = base
+        self.action_space = gym.spaces.Box(-1.0, 1.0, shape=(m,), dtype=np.float32)
+        self._nominal: np.ndarray | None = None
+
+    def reset(self, **kwargs):
+        out = self.env.reset(**kwargs)
+        if self.base == "nominal":
+            env = self.env.unwrapped
+            _, U = env.equilibrium.rollout(env.state[None])
+            self._nominal = U[:, 0] / env.action_scale
+        return out
+
+    def base_action(self) -> np.ndarray:
+        """(m,) a_eq at the current step."""
+        env = self.env.unwrapped
+        if self.base == "feedback":
+            return env.equilibrium_action()
+        return self._nominal[min(env.k, len(self._nominal) - 1)]
+
+    def action(self, action):
+        a = np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0)
+        return self.base_action() + self.scale * a
+
+
+@dataclass(frozen=True)
+class DeviationTask:
+    """The deviation problem an RL deviator is trained and evaluated on.
+
+    Attributes:
+        n_agents: N ≥ 2.
+        preset: preset name (:mod:`equilibrium.presets`), default the paper's binary set-up.
+        initial_states: "resample" (section 4) or "fixed" (section 3), see the module docstring.
+        observation: a mode of the deviation env ("local", "mean", "paper", "full", "target").
+        residual: None (the learner outputs the env's action) or the base of the residual form,
+            "feedback" or "nominal" (:class:`ResidualAction`).
+        residual_scale: ρ, the largest correction in the env's [−1, 1] units.
+        action_scale: the env's physical action scale b (u = b ⊙ clip(a, −1, 1)); None: the
+            env's default, 1.5 × the largest equilibrium control over all splits and (w.p. 1 − 10⁻⁹)
+            initial states, about 8 × the typical equilibrium control on paper_binary.
+        deviator: fixed deviator index, or None (a uniform draw per episode; agents are exchangeable
+            in distribution in "resample" mode).
+        selection: which equilibrium the others play (index among fixed points sorted by social cost).
+        steps: optional override of the preset's K.
+        x0_seed: seed of the fixed X0 ("fixed" mode).
+    """
+
+    n_agents: int
+    preset: str = "paper_binary"
+    initial_states: str = "resample"
+    observation: str = "target"
+    residual: str | None = "feedback"
+    residual_scale: float = 2.0
+    action_scale: float | None = None
+    deviator: int | None = None
+    selection: int = 0
+    steps: int | None = None
+    x0_seed: int = 0
+
+    def __post_init__(self):
+        if isinstance(self.n_agents, bool) or not isinstance(self.n_agents, int) or self.n_agents < 2:
+            raise ValueError(f"n_agents must be an integer >= 2, got {self.n_agents!r}")
+        if self.initial_states not in ("resample", "fixed"):
+            raise ValueError(f"initial_states must be 'resample' or 'fixed', got {self.initial_states!r}")
+        if self.residual not in (None, *ResidualAction.BASES):
+            raise ValueError(f"residual must be None or one of {ResidualAction.BASES}, got {self.residual!r}")
+        if self.action_scale is not None and not (isinstance(self.action_scale, int | float)
+                                                  and self.action_scale > 0):
+            raise ValueError(f"action_scale must be None or > 0, got {self.action_scale!r}")
+        if not (isinstance(self.residual_scale, int | float) and self.residual_scale > 0):
+            raise ValueError(f"residual_scale must be > 0, got {self.residual_scale!r}")
+
+    def game(self):
+        from equilibrium.presets import preset as get_preset
+
+        p = get_preset(self.preset)
+        return p.game() if self.steps is None else p.game(steps=self.steps)
+
+    def make_env(self, *, residual: bool = True, dtype=np.float32) -> gym.Env:
+        """A fresh deviation env, wrapped in :class:`ResidualAction` if the task is residual (and
+        ``residual`` is not False)."""
+        from envs.deviation import CollectiveChoiceDeviationEnv
+
+        env = CollectiveChoiceDeviationEnv(
+            self.n_agents, game=self.game(), population=_population(self.preset),
+            initial_states=self.initial_states, x0_seed=self.x0_seed, deviator=self.deviator,
+            selection=self.selection, observation=self.observation, dtype=dtype, action_scale=self.action_scale)
+        if residual and self.residual is not None:
+            env = ResidualAction(env, self.residual_scale, base=self.residual)
+        return env
+
+
+def _population(name: str):
+    from equilibrium.presets import preset as get_preset
+
+    return get_preset(name).population()
+
+
+def make_vec_env(task: DeviationTask, n_envs: int, seed: int | None, *, normalize: bool = True,
+                 gamma: float = 1.0, env=None):
+    """DummyVecEnv of ``n_envs`` deviation envs (Monitor-wrapped), seeded seed, seed+1, …, + VecNormalize.
+
+    ``env``: an optional already-built env reused for ``n_envs = 1`` (the equilibria of the task are
+    computed once per env construction).
+    """
+    from stable_baselines3.common.monitor import Monitor
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+
+    def factory(i):
+        def make():
+            return Monitor(env if (env is not None and i == 0) else task.make_env())
+        return make
+
+    venv = DummyVecEnv([factory(i) for i in range(int(n_envs))])
+    if seed is not None:
+        venv.seed(seed)
+    if normalize:
+        venv = VecNormalize(venv, norm_obs=True, norm_reward=True, gamma=gamma)
+    return venv
+
+
+@dataclass
+class Deviator:
+    """A trained RL deviator: the SB3 model, its frozen VecNormalize statistics and its record.
+
+    :meth:`predict` maps a raw observation of ``task.make_env()`` to that env's action (the residual
+    correction when ``task.residual``), deterministically.
+    """
+
+    task: DeviationTask
+    algo: str
+    model: object
+    vecnorm: object
+    seed: int
+    timesteps: int
+    wall_time: float
+    profile: str
+    extra: dict = field(default_factory=dict)
+
+    def predict(self, obs, deterministic: bool = True) -> np.ndarray:
+        obs = np.asarray(obs, dtype=np.float32)
+        single = obs.ndim == 1
+        a, _ = self.model.predict(_sb3.normalize_obs(self.vecnorm, obs[None] if single else obs),
+                                  deterministic=deterministic)
+        return a[0] if single else a
+
+    def save(self, path) -> Path:
+        """Write ``model.zip``, ``vecnormalize.pkl`` and ``meta.json`` into the directory ``path``."""
+        path = Path(path)
+        path.mkdir(parents=True, exist_ok=True)
+        self.model.save(path / "model.zip")
+        if self.vecnorm is not None:
+            self.vecnorm.save(str(path / "vecnormalize.pkl"))
+        meta = {"kind": "deviator", "task": asdict(self.task), "algo": self.algo, "seed": self.seed,
+                "timesteps": self.timesteps, "wall_time": self.wall_time, "profile": self.profile,
+                "extra": self.extra}
+        (path / "meta.json").write_text(json.dumps(meta, indent=2))
+        return path
+
+    @classmethod
+    def load(cls, path, env=None) -> Deviator:
+        """Load a deviator written by :meth:`save` (``env``: optional env to attach VecNormalize to)."""
+        from stable_baselines3.common.vec_env import VecNormalize
+
+        _sb3.configure_torch(1)
+        path = Path(path)
+        meta = json.loads((path / "meta.json").read_text())
+        task = DeviationTask(**meta["task"])
+        vecnorm = None
+        if (path / "vecnormalize.pkl").exists():
+            venv = make_vec_env(task, 1, None, normalize=False, env=env)
+            vecnorm = VecNormalize.load(str(path / "vecnormalize.pkl"), venv)
+            vecnorm.training = False
+            vecnorm.norm_reward = False
+        model = _sb3.algorithm_class(meta["algo"]).load(path / "model.zip", device="cpu")
+        return cls(task=task, algo=meta["algo"], model=model, vecnorm=vecnorm, seed=meta["seed"],
+                   timesteps=meta["timesteps"], wall_time=meta["wall_time"], profile=meta["profile"],
+                   extra=meta.get("extra", {}))
+
+
+def train_deviator(task: DeviationTask, algo: str = "ppo", profile: str | TrainingProfile = "quick", seed: int = 0,
+                   *, timesteps: int | None = None, tensorboard_log: str | None = None, progress_bar: bool = False,
+                   verbose: int = 0, torch_threads: int = 1, callback=None) -> Deviator:
+    """Train an RL deviator on ``task`` with ``algo`` ("ppo", "sac", "td3") and ``profile``'s budget.
+
+    Args:
+        task: the :class:`DeviationTask`.
+        algo: stable-baselines3 algorithm.
+        profile: a :class:`~agents.profiles.TrainingProfile` or its name ("test", "quick", "full").
+        seed: seeds the algorithm (torch, numpy, action noise) and env e's draws with seed + e.
+        timesteps: override of the profile's budget (env steps).
+        tensorboard_log: TensorBoard directory (None: off; ignored with a warning if not installed).
+        progress_bar: SB3's progress bar (needs tqdm and rich; ignored with a warning otherwise).
+        torch_threads: ``torch.set_num_threads`` (1: the machine's cores are shared).
+        callback: an optional SB3 callback.
+    """
+    algo = str(algo).lower()
+    cls = _sb3.algorithm_class(algo)
+    prof = get_profile(profile)
+    _sb3.configure_torch(torch_threads)
+    kw = prof.kwargs(algo)
+    gamma = kw.get("gamma", 1.0)
+    venv = make_vec_env(task, prof.n_envs[algo], seed, gamma=gamma)
+    if algo == "td3" and "action_noise" not in kw:
+        from stable_baselines3.common.noise import NormalActionNoise
+
+        m = venv.action_space.shape[0]
+        kw["action_noise"] = NormalActionNoise(np.zeros(m), kw.pop("noise_std", 0.1) * np.ones(m))
+    kw.pop("noise_std", None)
+    total = int(prof.timesteps[algo] if timesteps is None else timesteps)
+    model = cls("MlpPolicy", venv, seed=seed, verbose=verbose, device="cpu",
+                tensorboard_log=_sb3.tensorboard_log_dir(tensorboard_log), **kw)
+    t0 = time.perf_counter()
+    model.learn(total_timesteps=total, progress_bar=_sb3.progress_bar_enabled(progress_bar),
+                tb_log_name=f"{algo}_N{task.n_agents}_s{seed}", callback=callback)
+    wall = time.perf_counter() - t0
+    venv.training = False
+    venv.norm_reward = False
+    return Deviator(task=task, algo=algo, model=model, vecnorm=venv, seed=seed, timesteps=int(model.num_timesteps),
+                    wall_time=wall, profile=prof.name)
+
+
+def _run_episodes(act, env, n_episodes: int, seed: int):
+    """Play ``act(obs, env) -> action`` for ``n_episodes`` episodes seeded seed, seed+1, …; final infos."""
+    finals = []
+    for e in range(int(n_episodes)):
+        obs, _ = env.reset(seed=seed + e)
+        done = False
+        info = {}
+        while not done:
+            obs, _, terminated, truncated, info = env.step(act(obs, env))
+            done = terminated or truncated
+        finals.append(info)
+    return finals
+
+
+def _paired(finals, label: str, extra: dict, rng_seed: int) -> PairedEvaluation:
+    dev = np.array([f["deviator_cost"] for f in finals])
+    eqc = np.array([f["equilibrium_cost"] for f in finals])
+    br = np.array([f["best_response_cost"] for f in finals])
+    extra = dict(extra)
+    extra["switch_rate"] = float(np.mean([f["nearest_target"] != f["equilibrium_target"] for f in finals]))
+    extra["exact_switch_rate"] = float(np.mean([f["best_response_target"] != f["equilibrium_target"]
+                                                for f in finals]))
+    return paired_evaluation(dev, eqc, br, label=label, rng=np.random.default_rng(rng_seed), extra=extra)
+
+
+def evaluate_deviator(deviator: Deviator, n_episodes: int | None = None, eval_seed: int = 10**6,
+                      env=None) -> PairedEvaluation:
+    """Paired evaluation of ``deviator`` over ``n_episodes`` episodes seeded eval_seed + e.
+
+    The same seeds give the same initial states and deviator index for every deviator of the same
+    task (common random numbers across algorithms). ``extra`` of the result records the algorithm,
+    N, training steps and wall time, and the rates at which the deviator (``switch_rate``: ends
+    nearest another target than its equilibrium one) and the exact best response
+    (``exact_switch_rate``) switch targets.
+    """
+    prof = get_profile(deviator.profile) if deviator.profile in ("test", "quick", "full") else None
+    E = int(n_episodes if n_episodes is not None else (prof.eval_episodes if prof else 100))
+    env = deviator.task.make_env() if env is None else env
+    finals = _run_episodes(lambda obs, _env: deviator.predict(obs), env, E, eval_seed)
+    extra = {"algo": deviator.algo, "n_agents": deviator.task.n_agents, "timesteps": deviator.timesteps,
+             "wall_time": deviator.wall_time, "seed": deviator.seed, "profile": deviator.profile,
+             "residual": deviator.task.residual, "observation": deviator.task.observation,
+             "initial_states": deviator.task.initial_states}
+    return _paired(finals, f"{deviator.algo} N={deviator.task.n_agents}", extra, eval_seed)
+
+
+def evaluate_policy_deviation(policy, task: DeviationTask, n_episodes: int = 100, eval_seed: int = 10**6,
+                              label: str = "") -> PairedEvaluation:
+    """Paired evaluation of an :class:`~agents.policies.Policy` used as the deviator (e.g. a baseline).
+
+    The policy's physical control for the deviator's (state, step) is mapped to the env's scaled
+    action u / b (b = ``action_scale``), in the env without the residual wrapper.
+    """
+    env = task.make_env(residual=False, dtype=np.float64)
+    base = env.unwrapped
+    if hasattr(policy, "reset"):
+        policy.reset()
+
+    def act(obs, env):
+        u = policy.control(base.k, base.state[None])[0]
+        return u / base.action_scale
+
+    finals = _run_episodes(act, env, n_episodes, eval_seed)
+    return _paired(finals, label or type(policy).__name__, {"n_agents": task.n_agents}, eval_seed)

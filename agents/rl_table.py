@@ -1,0 +1,148 @@
+"""Measure the RL-deviator table of ``docs/rl_table.md``: exact ε vs what PPO / SAC recover.
+
+For each N, one deviation task (:class:`~agents.deviators.DeviationTask`, the paper's binary
+set-up ``paper_binary`` by default, initial states redrawn from P0 every episode, the others playing
+the distribution's lowest-social-cost equilibrium) and, for each algorithm, one training run with the
+profile's budget followed by a paired evaluation on the same evaluation episodes (common random
+numbers: every algorithm and baseline sees the same initial states and deviator index):
+
+* exact mean ε: mean exact gain of the ε oracle over the evaluation episodes (± 95 % t-interval);
+* RL gain: mean of J_eq − J_dev (± 95 % paired t-interval);
+* recovery share: mean gain / mean exact gain (± 95 % delta-method interval);
+* training steps and wall time on this machine (one training at a time, torch threads = 1);
+* reference rows: the no-social-effect policy (q = 0 best response) used as the deviator.
+
+Run ``python -m agents.rl_table --profile quick`` (``--help`` for options). It writes a Markdown
+table (``--out``) and the full results as JSON (``--json``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import sys
+import time
+from dataclasses import asdict, replace
+from pathlib import Path
+
+import numpy as np
+
+from .deviators import DeviationTask, evaluate_deviator, evaluate_policy_deviation, train_deviator
+from .policies import NoSocialPolicy
+from .profiles import profile as get_profile
+
+
+def _fmt(x: float, digits: int = 3) -> str:
+    if not np.isfinite(x):
+        return "nan"
+    if x == 0:
+        return "0"
+    mag = abs(x)
+    if mag >= 100:
+        return f"{x:.0f}"
+    if mag >= 1:
+        return f"{x:.{max(digits - 1, 1)}f}".rstrip("0").rstrip(".") if mag < 10 else f"{x:.1f}"
+    return f"{x:.{digits}g}"
+
+
+def _pm(mean: float, lo: float, hi: float) -> str:
+    return f"{_fmt(mean)} ± {_fmt((hi - lo) / 2)}"
+
+
+def run(n_agents=(2, 5, 10), algos=("ppo", "sac"), profile: str = "quick", seed: int = 0,
+        eval_episodes: int | None = None, eval_seed: int = 10**6, task: DeviationTask | None = None,
+        log=print) -> dict:
+    """Train and evaluate every (N, algorithm); returns a JSON-friendly dict of all results."""
+    prof = get_profile(profile)
+    E = int(eval_episodes if eval_episodes is not None else prof.eval_episodes)
+    base_task = task or DeviationTask(n_agents=2)
+    rows = []
+    for N in n_agents:
+        t = replace(base_task, n_agents=int(N))
+        env = t.make_env()
+        ref = evaluate_policy_deviation(NoSocialPolicy(t.game()), t, n_episodes=E, eval_seed=eval_seed,
+                                        label=f"no-social N={N}")
+        log(f"N={N}: exact mean eps {ref.exact_gain_mean:.4g}; no-social deviator: {ref}")
+        entry = {"n_agents": int(N), "exact": {"mean": ref.exact_gain_mean, "ci_low": ref.exact_gain_ci_low,
+                                               "ci_high": ref.exact_gain_ci_high,
+                                               "exact_switch_rate": ref.extra["exact_switch_rate"]},
+                 "no_social": ref.summary(), "algos": {}}
+        for algo in algos:
+            t0 = time.perf_counter()
+            dev = train_deviator(t, algo, prof, seed=seed)
+            ev = evaluate_deviator(dev, n_episodes=E, eval_seed=eval_seed, env=env)
+            log(f"N={N} {algo}: {ev} | {dev.timesteps} steps, train {dev.wall_time:.0f} s, "
+                f"total {time.perf_counter() - t0:.0f} s, switch rate {ev.extra['switch_rate']:.3f} "
+                f"(exact {ev.extra['exact_switch_rate']:.3f})")
+            entry["algos"][algo] = ev.summary()
+        rows.append(entry)
+    return {"profile": prof.name, "task": asdict(base_task), "eval_episodes": E, "eval_seed": eval_seed,
+            "seed": seed, "machine": {"platform": platform.platform(), "python": sys.version.split()[0]},
+            "rows": rows}
+
+
+def markdown(results: dict) -> str:
+    """The Markdown table of :func:`run`'s results."""
+    task = results["task"]
+    algos = list(results["rows"][0]["algos"]) if results["rows"] else []
+    lines = [
+        "| N | exact mean ε | " + " | ".join(
+            f"{a.upper()} gain | {a.upper()} recovery | {a.upper()} steps | {a.upper()} wall (s)" for a in algos)
+        + " | no-social gain | no-social recovery |",
+        "|---|---|" + "---|---|---|---|" * len(algos) + "---|---|",
+    ]
+    for row in results["rows"]:
+        ex = row["exact"]
+        cells = [str(row["n_agents"]), _pm(ex["mean"], ex["ci_low"], ex["ci_high"])]
+        for a in algos:
+            s = row["algos"][a]
+            cells += [_pm(s["gain_mean"], s["gain_ci_low"], s["gain_ci_high"]),
+                      _pm(s["recovery"], s["recovery_ci_low"], s["recovery_ci_high"]),
+                      f"{int(s['timesteps']):,}", f"{s['wall_time']:.0f}"]
+        ns = row["no_social"]
+        cells += [_pm(ns["gain_mean"], ns["gain_ci_low"], ns["gain_ci_high"]),
+                  _pm(ns["recovery"], ns["recovery_ci_low"], ns["recovery_ci_high"])]
+        lines.append("| " + " | ".join(cells) + " |")
+    head = (f"Profile `{results['profile']}`, preset `{task['preset']}`, initial states `{task['initial_states']}`, "
+            f"observation `{task['observation']}`, residual `{task['residual']}` (ρ = {task['residual_scale']}), "
+            f"{results['eval_episodes']} paired evaluation episodes (seeds {results['eval_seed']}…), training seed "
+            f"{results['seed']}. ± are 95 % half-widths (paired t-interval for gains, delta method for recovery).")
+    return head + "\n\n" + "\n".join(lines) + "\n"
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m agents.rl_table", description=__doc__.split("\n\n")[0])
+    ap.add_argument("--profile", default="quick", help="training profile: test, quick, full")
+    ap.add_argument("--n-agents", type=int, nargs="+", default=[2, 5, 10])
+    ap.add_argument("--algos", nargs="+", default=["ppo", "sac"])
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--eval-episodes", type=int, default=None)
+    ap.add_argument("--preset", default="paper_binary")
+    ap.add_argument("--observation", default=DeviationTask.observation)
+    ap.add_argument("--residual", default=DeviationTask.residual, help="feedback, nominal or none")
+    ap.add_argument("--residual-scale", type=float, default=DeviationTask.residual_scale)
+    ap.add_argument("--action-scale", type=float, default=None)
+    ap.add_argument("--out", default=None, help="Markdown file to write the table to")
+    ap.add_argument("--json", default=None, help="JSON file for the full results")
+    args = ap.parse_args(argv)
+    task = DeviationTask(n_agents=2, preset=args.preset, observation=args.observation,
+                         residual=None if args.residual in ("none", "None") else args.residual,
+                         residual_scale=args.residual_scale, action_scale=args.action_scale)
+    t0 = time.perf_counter()
+    res = run(args.n_agents, args.algos, args.profile, args.seed, args.eval_episodes, task=task,
+              log=lambda s: print(s, flush=True))
+    res["total_wall_time"] = time.perf_counter() - t0
+    table = markdown(res)
+    print(table)
+    if args.out:
+        Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.out).write_text(table)
+    if args.json:
+        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.json).write_text(json.dumps(res, indent=2, default=float))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,101 @@
+"""RL deviators end to end (tiny budgets) and the paired evaluation against independent computations."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from agents.deviators import (
+    DeviationTask,
+    Deviator,
+    ResidualAction,
+    evaluate_deviator,
+    evaluate_policy_deviation,
+    train_deviator,
+)
+from agents.policies import MFGPolicy, NoSocialPolicy
+from equilibrium.presets import preset
+
+TASK = DeviationTask(n_agents=3, preset="paper_binary", steps=30)
+
+
+@pytest.fixture(scope="module")
+def ppo():
+    return train_deviator(TASK, "ppo", "test", seed=0)
+
+
+def test_ppo_trains_and_reports_paired_fields(ppo):
+    assert ppo.timesteps >= 2048 and ppo.wall_time > 0
+    ev = evaluate_deviator(ppo, n_episodes=6)
+    assert ev.n_episodes == 6
+    for name in ("deviator_cost", "equilibrium_cost", "best_response_cost", "gain", "exact_gain"):
+        assert getattr(ev, name).shape == (6,)
+    np.testing.assert_allclose(ev.gain, ev.equilibrium_cost - ev.deviator_cost)
+    assert np.all(ev.exact_gain >= -1e-9)
+    # no deviator beats the exact best response
+    assert np.all(ev.deviator_cost >= ev.best_response_cost - 1e-8)
+    s = ev.summary()
+    for key in ("gain_mean", "gain_ci_low", "gain_ci_high", "exact_gain_mean", "recovery", "recovery_ci_low",
+                "recovery_ci_high", "algo", "n_agents", "timesteps", "wall_time"):
+        assert key in s
+    assert s["algo"] == "ppo" and s["n_agents"] == 3
+
+
+def test_save_load_identical_actions(ppo, tmp_path):
+    ppo.save(tmp_path / "dev")
+    back = Deviator.load(tmp_path / "dev")
+    assert back.task == ppo.task and back.algo == "ppo" and back.timesteps == ppo.timesteps
+    env = TASK.make_env()
+    obs = []
+    o, _ = env.reset(seed=3)
+    for _ in range(10):
+        obs.append(o)
+        o, *_ = env.step(env.action_space.sample())
+    obs = np.stack(obs)
+    np.testing.assert_array_equal(back.predict(obs), ppo.predict(obs))
+    np.testing.assert_array_equal(back.vecnorm.obs_rms.mean, ppo.vecnorm.obs_rms.mean)
+
+
+@pytest.mark.parametrize("algo", ["sac", "td3"])
+def test_off_policy_algorithms_run(algo):
+    dev = train_deviator(TASK, algo, "test", seed=1, timesteps=300)
+    ev = evaluate_deviator(dev, n_episodes=3)
+    assert ev.n_episodes == 3 and np.all(np.isfinite(ev.gain))
+
+
+def test_residual_zero_correction_is_the_equilibrium():
+    env = TASK.make_env(dtype=np.float64)
+    assert isinstance(env, ResidualAction)
+    for seed in (0, 1):
+        env.reset(seed=seed)
+        done = False
+        while not done:
+            _, _, term, trunc, info = env.step(np.zeros(2))
+            done = term or trunc
+        assert info["deviator_cost"] == pytest.approx(info["equilibrium_cost"], rel=1e-12)
+
+
+def test_policy_deviation_against_manual_joint_rollout():
+    """No-social deviator: its gain equals a hand-built joint trajectory's cost difference."""
+    game = TASK.game()
+    pol = NoSocialPolicy(game)
+    ev = evaluate_policy_deviation(pol, TASK, n_episodes=4, eval_seed=7)
+    mfg = evaluate_policy_deviation(MFGPolicy(TASK.make_env().unwrapped.equilibrium), TASK, n_episodes=4,
+                                    eval_seed=7)
+    np.testing.assert_allclose(mfg.gain, 0.0, atol=1e-9)
+    # rebuild episode 0 by hand: same seed → same X0 and deviator
+    env = TASK.make_env(residual=False, dtype=np.float64)
+    env.reset(seed=7)
+    base = env.unwrapped
+    d = base.deviator
+    X0 = base._episode["X"][0]
+    eq = base.equilibrium
+    X, U = eq.rollout(X0)
+    Xd, Ud = NoSocialPolicy(game).rollout(game, X0[d:d + 1])
+    X, U = X.copy(), U.copy()
+    X[:, d], U[:, d] = Xd[:, 0], Ud[:, 0]
+    J = game.cost(X, U)[d]
+    assert ev.deviator_cost[0] == pytest.approx(J, rel=1e-9)
+    J_eq = game.cost(*eq.rollout(X0))[d]
+    assert ev.gain[0] == pytest.approx(J_eq - J, rel=1e-7, abs=1e-9)
+    assert preset("paper_binary").n_agents > 0  # the preset the task names exists
