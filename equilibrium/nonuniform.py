@@ -228,7 +228,8 @@ class BasinStatistics:
     Attributes:
         prob: (types, l) P_θ(D_j^θ) (within-type fractions; rows sum to 1).
         first: (types, l, n) E_θ[x0 1_{D_j^θ}].
-        second: (types, l, n, n) E_θ[x0 x0ᵀ 1_{D_j^θ}], or None when not computed.
+        second: (types, l, n, n) E_θ[x0 x0ᵀ 1_{D_j^θ}], or None when not requested (Gaussian
+            populations compute them with the quadric method, also for half-space types).
         error: (types,) absolute error estimate of the numerical quadric method (0: exact).
         methods: per type, how the statistics were computed.
     """
@@ -478,6 +479,14 @@ class NonuniformGame:
                 a.setflags(write=False)
             out.append(_TypeData(groups, group_of, Gamma0, Phi, o0, beta00, delta00))
         return tuple(out)
+
+    @cached_property
+    def closed_loop_transitions(self) -> np.ndarray:
+        """(types, l, K+1, n, n) Φ_j^θ(t) = Φcl_j(0→t): an agent of type θ in basin j tracking x̂ follows
+        x_t = Φ_j^θ(t) x0 + o_j^θ(t; x̂), with the offsets from :meth:`coefficients` (``offsets``)."""
+        out = np.stack([d.Phi for d in self._data])
+        out.setflags(write=False)
+        return out
 
     def type_gains(self, theta: int, target: int) -> RiccatiGains:
         """The Riccati solution Γ_{j,k}^θ, K_{j,k}^θ (eq:abd-1init, Γ_K = M_θj I) of one type and target."""

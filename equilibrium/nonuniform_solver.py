@@ -214,7 +214,7 @@ class _GaussianStats(_Stats):
                 if second:
                     m2 += w * (F @ F.T + np.outer(mu, mu))
             return P, m1, m2, 0.0, "one target"
-        if d.halfspace:  # second moments are not needed (Γ is shared): None
+        if d.halfspace and not second:
             for ci, (w, mu, F) in enumerate(self.comps):
                 for j, (others, poly) in enumerate(self._polytopes(th)[ci]):
                     b = delta[others] - delta[j] - (beta[j] - beta[others]) @ mu
@@ -283,17 +283,20 @@ class _GaussianStats(_Stats):
         return np.stack(cols, axis=1), use_beta
 
     def social_cost(self, coef: PathCoefficients) -> float:
+        """Σ_θ w_θ E_θ[min_j V_j^θ(x0)]: ½ tr(Γ_j E[x0x0ᵀ1_D]) + β_j·E[x0 1_D] + δ_j P(D) summed over j
+        (for a half-space type Γ_j is shared and E[x0ᵀΓx0] is used instead of second moments)."""
         g = self.game
-        st = self.statistics(coef, second=any(not d.halfspace for d in g._data))
         mu, cov = self.pop.mean, self.pop.cov
         total = 0.0
         for th, d in enumerate(g._data):
-            lin = np.sum(st.first[th] * coef.beta[th]) + st.prob[th] @ coef.delta[th]
-            if d.halfspace or g.l == 1:
+            quadric = not d.halfspace and g.l > 1
+            P, m1, m2, _, _ = self.cell(th, coef.beta[th], coef.delta[th], second=quadric)
+            lin = np.sum(m1 * coef.beta[th]) + P @ coef.delta[th]
+            if quadric:
+                quad = 0.5 * np.einsum("jab,jab->", d.Gamma0, m2)
+            else:
                 G0 = d.Gamma0[0]
                 quad = 0.5 * (np.trace(G0 @ cov) + mu @ G0 @ mu)
-            else:
-                quad = 0.5 * np.einsum("jab,jab->", d.Gamma0, st.second[th])
             total += g.weights[th] * (quad + lin)
         return float(total)
 

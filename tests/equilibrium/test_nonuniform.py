@@ -90,7 +90,7 @@ def test_closed_form_coefficients_match_the_riccati_recursions(game):
             for k in range(STEPS):
                 u = -gains.K[k] @ x[-1] - tr.feedforward[k, 0]
                 x.append(game.Ad[th] @ x[-1] + game.Bd[th] @ u)
-            predicted = np.einsum("tab,b->ta", game._data[th].Phi[j], x0) + coef.offsets[th, j]
+            predicted = np.einsum("tab,b->ta", game.closed_loop_transitions[th, j], x0) + coef.offsets[th, j]
             assert np.allclose(np.array(x), predicted, rtol=1e-10, atol=1e-9)
     # target-dependent Γ for the first type, shared Γ for the second
     assert not game.halfspace_type(0) and game.halfspace_type(1)
@@ -163,6 +163,18 @@ def test_equal_types_reproduce_the_uniform_empirical_equilibria():
         assert np.array_equal(e.counts_by_type.sum(axis=1), np.bincount(idx, minlength=2))
 
 
+def test_single_type_three_targets_empirical_matches_the_uniform_lattice_search():
+    Z = np.zeros((2, 2))
+    targets = np.array([[-2.0, 0.0], [2.0, 0.0], [0.0, 2.0]])
+    g = Game(Z, EYE, targets, q=1.0, r=1.0, M=5.0, T=1.0, steps=20)
+    ng = NonuniformGame([AgentType(A=Z, B=EYE, M=5.0)], targets, q=1.0, r=1.0, T=1.0, steps=20)
+    X0 = np.random.default_rng(1).standard_normal((25, 2))
+    uniform, found = g.fixed_points(Empirical(X0)), ng.fixed_points(Empirical(X0))
+    assert len(uniform) >= 2
+    assert sorted(e.counts.tolist() for e in found) == sorted(e.counts.tolist() for e in uniform)
+    _match(uniform, found, by_type=True)  # one type: its split is the split
+
+
 # ---------------------------------------------------------------------------------------------
 # different M: rollouts reproduce the anticipated mean path
 # ---------------------------------------------------------------------------------------------
@@ -215,10 +227,21 @@ def test_basin_statistics_agree_with_monte_carlo(game, gaussian_eqs):
     st = game.basin_statistics(eq.mean_path, POP, second=True)
     assert np.allclose(st.prob.sum(axis=1), 1.0, atol=1e-10)
     assert np.allclose(st.prob, eq.split_by_type, atol=1e-12)
+    # type 1 has one M: with second moments requested its cells go through the quadric quadrature,
+    # otherwise through the exact polytope formulas; the two agree
+    exact = game.basin_statistics(eq.mean_path, POP)
+    assert exact.methods[1].startswith("half-space") and st.methods[1].startswith("quadric")
+    assert np.allclose(st.prob[1], exact.prob[1], atol=1e-10)
+    assert np.allclose(st.first[1], exact.first[1], atol=1e-9)
+    full = POP.cov + np.outer(POP.mean, POP.mean)
+    assert np.allclose(st.second.sum(axis=1), full[None], rtol=1e-9)
     rng = np.random.default_rng(6)
     X0 = POP.sample(1_000_000, rng)
+    social, var = 0.0, 0.0
     for th in range(2):
         V = game.cost_to_go(X0, eq.mean_path, agent_types=np.full(X0.shape[0], th))
+        social += game.weights[th] * V.min(axis=1).mean()
+        var += game.weights[th] ** 2 * V.min(axis=1).var() / X0.shape[0]
         ind = np.argmin(V, axis=1)[:, None] == np.arange(2)
         P = ind.mean(axis=0)
         seP = np.sqrt(P * (1 - P) / X0.shape[0])
@@ -226,6 +249,7 @@ def test_basin_statistics_agree_with_monte_carlo(game, gaussian_eqs):
         se1 = np.sqrt((np.einsum("nj,ni->ji", ind, X0**2) / X0.shape[0] - m1**2) / X0.shape[0])
         assert np.all(np.abs(st.prob[th] - P) <= 4 * seP + 1e-12)
         assert np.all(np.abs(st.first[th] - m1) <= 4 * se1 + 1e-12)
+    assert abs(eq.social_cost - social) <= 4 * np.sqrt(var)
 
 
 def test_several_equilibria_with_preferences_and_their_structure(game, gaussian_eqs):
