@@ -11,11 +11,19 @@ Methods, chosen from the rank r of A (rows normalized to unit length) and the nu
 * r = 1: all rows are ±u: an interval for t = uᵀz ~ N(0, 1); exact with ``ndtr``.
 * r = 2, m = 2: the bivariate normal CDF Φ₂(h, k; ρ) in closed form through Owen's T function
   (Owen 1956), exact to rounding.
-* r = 2, m > 2: a polygon; P = ∫ φ(t) [Φ(U(t)) − Φ(L(t))]₊ dt over a coordinate t of the plane,
-  with U, L piecewise linear; adaptive Gauss–Kronrod (``scipy.integrate.quad``) with the kinks as
-  break points, absolute tolerance 1e-13.
-* r ≥ 3, m = r: Genz's algorithm (``scipy.stats.multivariate_normal.cdf``) with abseps 1e-10
-  (a randomized quasi-Monte Carlo method; its error estimate is below 1e-8 here).
+* r = 2, m > 2: a convex polygon S, in closed form through Owen's T function (exact to rounding,
+  vectorized over b). In polar coordinates the mass of a ray from the origin inside S is
+  e^{−r_in²/2} − e^{−r_out²/2}; integrating over the angle, each edge i (on the line a_iᵀy = b_i,
+  parametrized by y = b_i a_i + s d_i, s ∈ [s_lo, s_hi]) contributes
+  E_i = T(|b_i|, s_hi/|b_i|) − T(|b_i|, s_lo/|b_i|), entering edges (b_i < 0) with sign +, leaving
+  edges (b_i ≥ 0) with sign −:  P(S) = 1{0 ∈ S} − Σ_i sign(b_i) E_i.
+* r = 3, m = 3: the trivariate normal CDF as a one-dimensional integral of bivariate CDFs,
+  Φ₃(b; R) = ∫_{−∞}^{b_c} φ(t) Φ₂((b_a − r_ca t)/s_a, (b_b − r_cb t)/s_b; ρ_ab·c) dt, conditioning on
+  the coordinate c that keeps s_a, s_b = √(1 − r²) largest; composite 12-point Gauss–Legendre on
+  [−10, b_c] with panels no wider than the integrand's scale (deterministic, error ≲ 1e-15);
+  adaptive ``quad_vec`` when the rows are so close to coplanar that this needs > 1000 panels.
+* r ≥ 4, m = r: Genz's algorithm (``scipy.stats.multivariate_normal.cdf``) with abseps 1e-10
+  (a randomized quasi-Monte Carlo method, seeded for reproducibility; error below ~1e-8).
 * r ≥ 3, m > r: randomized quasi-Monte Carlo (scrambled Sobol, 2^18 points); the standard error
   is about 1e-4 or less and is reported by :meth:`StandardPolytope.prob_with_error`.
 
@@ -25,8 +33,6 @@ polytope probability, of one rank less.
 """
 
 from __future__ import annotations
-
-import itertools
 
 import numpy as np
 from scipy import integrate, special, stats
@@ -62,6 +68,11 @@ def bivariate_normal_cdf(h, k, rho: float) -> np.ndarray:
         with np.errstate(divide="ignore", invalid="ignore"):
             ah = np.where(hh != 0, (kk - rho * hh) / (hh * s), np.inf * np.sign(kk - rho * hh))
             ak = np.where(kk != 0, (hh - rho * kk) / (kk * s), np.inf * np.sign(hh - rho * kk))
+            # h = k = 0: the 0/0 above is the limit along h = k → 0, a = √((1−ρ)/(1+ρ)), which
+            # gives Sheppard's Φ₂(0, 0; ρ) = ¼ + arcsin(ρ)/(2π).
+            both = (hh == 0) & (kk == 0)
+            ah = np.where(both, np.sqrt((1.0 - rho) / (1.0 + rho)), ah)
+            ak = np.where(both, np.sqrt((1.0 - rho) / (1.0 + rho)), ak)
         th = _owens_t(hh, ah)
         tk = _owens_t(kk, ak)
         beta = np.where((hh * kk < 0) | ((hh * kk == 0) & (hh + kk < 0)), 0.5, 0.0)
@@ -78,6 +89,108 @@ def _owens_t(h: np.ndarray, a: np.ndarray) -> np.ndarray:
     out[~inf] = special.owens_t(h[~inf], a[~inf])
     out[inf] = np.sign(a[inf]) * 0.5 * special.ndtr(-np.abs(h[inf]))
     return out
+
+
+def polygon_prob(U2: np.ndarray, bn: np.ndarray, par_tol: float = 1e-12) -> np.ndarray:
+    """P(U2 y ≤ b) for y ~ N(0, I_2): ``U2`` (m, 2) unit rows, ``bn`` (B, m) → (B,).
+
+    Edge decomposition with Owen's T (module docstring). Parallel lines (|a_jᵀd_i| ≤ par_tol):
+    of two equal half-planes only the tighter one (ties: lower index) carries the edge; of two
+    opposite ones the edge exists only if the strip between them is non-empty.
+    """
+    bn = np.atleast_2d(np.asarray(bn, dtype=float))
+    m, B = U2.shape[0], bn.shape[0]
+    D = np.stack([-U2[:, 1], U2[:, 0]], axis=1)  # d_i: a_i rotated by +90°
+    rho = U2 @ U2.T  # rho[j, i] = a_j·a_i
+    c = U2 @ D.T  # c[j, i] = a_j·d_i
+    s_lo = np.full((B, m), -np.inf)
+    s_hi = np.full((B, m), np.inf)
+    alive = np.ones((B, m), dtype=bool)
+    for i in range(m):
+        for j in range(m):
+            if j == i:
+                continue
+            num = bn[:, j] - bn[:, i] * rho[j, i]  # constraint j on line i: s·c[j, i] ≤ num
+            if c[j, i] > par_tol:
+                s_hi[:, i] = np.minimum(s_hi[:, i], num / c[j, i])
+            elif c[j, i] < -par_tol:
+                s_lo[:, i] = np.maximum(s_lo[:, i], num / c[j, i])
+            elif rho[j, i] > 0:
+                alive[:, i] &= (bn[:, i] < bn[:, j]) | ((bn[:, i] == bn[:, j]) & (i < j))
+            else:
+                alive[:, i] &= num >= 0
+    alive &= s_hi > s_lo
+    h = np.abs(bn)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        a_hi = np.where(h > 0, s_hi / h, np.sign(s_hi) * np.inf)
+        a_lo = np.where(h > 0, s_lo / h, np.sign(s_lo) * np.inf)
+    hf = h.ravel()
+    E = (_owens_t(hf, a_hi.ravel()) - _owens_t(hf, a_lo.ravel())).reshape(B, m)
+    E = np.where(alive, E, 0.0)
+    sign = np.where(bn >= 0, 1.0, -1.0)
+    inside = np.all(bn >= 0, axis=1).astype(float)
+    return np.clip(inside - np.sum(sign * E, axis=1), 0.0, 1.0)
+
+
+_GL_NODES, _GL_WEIGHTS = np.polynomial.legendre.leggauss(12)
+_TRI_LIMIT = 10.0
+_TRI_MAX_PANELS = 1000
+
+
+def _trivariate_setup(R: np.ndarray) -> dict:
+    """Conditioning order and quadrature nodes for Φ₃(·; R) (module docstring).
+
+    The integrand varies on the t-scales s_a/|r_ca|, s_b/|r_cb| and, when the conditional
+    correlation ρ is close to ±1, √(1−ρ²)/|r_ca/s_a ∓ r_cb/s_b| (the smoothed kink of
+    Φ₂(·, ·; ±1)); the conditioning coordinate with the largest smallest scale is used and the
+    panels are no wider than that scale.
+    """
+    tiny = 1e-300
+    best = None
+    for c in range(3):
+        a, b = (i for i in range(3) if i != c)
+        ra, rb = float(R[c, a]), float(R[c, b])
+        sa, sb = np.sqrt(max(1.0 - ra * ra, tiny)), np.sqrt(max(1.0 - rb * rb, tiny))
+        rho = float(np.clip((R[a, b] - ra * rb) / (sa * sb), -1.0, 1.0))
+        kink = abs(ra / sa - np.sign(rho) * rb / sb)
+        scale = min(1.0, sa / max(abs(ra), tiny), sb / max(abs(rb), tiny),
+                    np.sqrt(max(1.0 - rho * rho, 0.0)) / max(kink, tiny))
+        if best is None or scale > best[0]:
+            best = (scale, (c, a, b), (ra, rb), (sa, sb), rho)
+    scale, order, r, sd, rho = best
+    panels = int(min(_TRI_MAX_PANELS, np.ceil(2 * _TRI_LIMIT / max(scale, tiny))))
+    edges = np.linspace(0.0, 1.0, panels + 1)
+    mid, half = 0.5 * (edges[:-1] + edges[1:]), 0.5 * np.diff(edges)
+    x = (mid[:, None] + half[:, None] * _GL_NODES).ravel()
+    w = (half[:, None] * _GL_WEIGHTS).ravel()
+    adaptive = 2 * _TRI_LIMIT / max(scale, tiny) > _TRI_MAX_PANELS
+    return dict(order=order, r=r, s=sd, rho=rho, x=x, w=w, adaptive=adaptive)
+
+
+def _trivariate(setup: dict, bn: np.ndarray) -> np.ndarray:
+    """Φ₃(b; R) for ``bn`` (B, 3) by the quadrature prepared in :func:`_trivariate_setup`."""
+    c, a, b = setup["order"]
+    (ra, rb), (sa, sb), rho = setup["r"], setup["s"], setup["rho"]
+    x, w = setup["x"], setup["w"]
+    lo = -_TRI_LIMIT
+    if setup["adaptive"]:  # nearly coplanar rows: features too narrow for fixed panels
+        width = np.clip(bn[:, c], lo, _TRI_LIMIT) - lo
+
+        def f(u):
+            t = lo + width * u
+            return width * _phi(t) * bivariate_normal_cdf((bn[:, a] - ra * t) / sa, (bn[:, b] - rb * t) / sb, rho)
+
+        val, _ = integrate.quad_vec(f, 0.0, 1.0, epsabs=1e-14, epsrel=1e-13, norm="max", limit=2000)
+        return np.clip(val, 0.0, 1.0)
+    out = np.empty(bn.shape[0])
+    step = max(1, 2_000_000 // x.size)
+    for s0 in range(0, bn.shape[0], step):
+        blk = bn[s0:s0 + step]
+        width = np.clip(blk[:, c], lo, _TRI_LIMIT) - lo
+        t = lo + width[:, None] * x[None, :]
+        f2 = bivariate_normal_cdf((blk[:, [a]] - ra * t) / sa, (blk[:, [b]] - rb * t) / sb, rho)
+        out[s0:s0 + step] = width * ((_phi(t) * f2) @ w)
+    return np.clip(out, 0.0, 1.0)
 
 
 class StandardPolytope:
@@ -118,6 +231,8 @@ class StandardPolytope:
                 self.rho = float(np.clip(Ul[0] @ Ul[1], -1.0, 1.0))
         elif self.rank >= 3:
             self.corr = Ul @ Ul.T
+            if self.rank == 3 and self.n_live == 3:
+                self._tri = _trivariate_setup(self.corr)
             self.Vbasis = np.linalg.svd(Ul)[2][: self.rank]
             self.Ur = Ul @ self.Vbasis.T
         self.method = self._method_name()
@@ -128,7 +243,9 @@ class StandardPolytope:
         if self.rank == 1:
             return "interval (exact)"
         if self.rank == 2:
-            return "bivariate Owen's T (exact)" if self.n_live == 2 else "polygon quadrature"
+            return "bivariate Owen's T (exact)" if self.n_live == 2 else "polygon Owen's T (exact)"
+        if self.rank == 3 and self.n_live == 3:
+            return "trivariate quadrature (exact)"
         return "Genz (scipy)" if self.n_live == self.rank else "quasi-Monte Carlo"
 
     # ------------------------------------------------------------------ probability
@@ -153,7 +270,9 @@ class StandardPolytope:
         elif self.rank == 2 and self.n_live == 2:
             p = bivariate_normal_cdf(bn[:, 0], bn[:, 1], self.rho)
         elif self.rank == 2:
-            p = np.array([self._polygon(row) for row in bn])
+            p = self._polygon(bn)
+        elif self.rank == 3 and self.n_live == 3:
+            p = _trivariate(self._tri, bn)
         elif self.n_live == self.rank:
             p = np.array([self._genz(row) for row in bn])
             err[:] = 1e-8
@@ -170,56 +289,14 @@ class StandardPolytope:
         lo = np.where(self.signs < 0, -bn, -np.inf).max(axis=1)
         return np.where(up > lo, special.ndtr(up) - special.ndtr(lo), 0.0)
 
-    def _polygon(self, bn: np.ndarray) -> float:
-        """Rank-2 polygon: integrate over t = first plane coordinate (see module docstring)."""
-        U = self.U2
-        a1, a2 = U[:, 0], U[:, 1]
-        vert = np.abs(a2) <= 1e-13
-        # constraints with a2 == 0 bound t directly
-        t_hi, t_lo = np.inf, -np.inf
-        for j in np.flatnonzero(vert):
-            if a1[j] > 0:
-                t_hi = min(t_hi, bn[j] / a1[j])
-            elif a1[j] < 0:
-                t_lo = max(t_lo, bn[j] / a1[j])
-        up = np.flatnonzero(~vert & (a2 > 0))
-        dn = np.flatnonzero(~vert & (a2 < 0))
-        if t_hi <= t_lo:
-            return 0.0
-
-        def bounds(t):
-            U_ = np.min((bn[up] - a1[up] * t) / a2[up]) if up.size else np.inf
-            L_ = np.max((bn[dn] - a1[dn] * t) / a2[dn]) if dn.size else -np.inf
-            return U_, L_
-
-        def f(t):
-            U_, L_ = bounds(t)
-            return _phi(t) * max(0.0, special.ndtr(U_) - special.ndtr(L_))
-
-        # kinks: intersections of pairs of non-vertical lines
-        idx = np.flatnonzero(~vert)
-        pts = []
-        for i in range(idx.size):
-            for j in range(i + 1, idx.size):
-                p, q = idx[i], idx[j]
-                det = a1[p] * a2[q] - a1[q] * a2[p]
-                if abs(det) > 1e-14:
-                    pts.append((bn[p] * a2[q] - bn[q] * a2[p]) / det)
-        lo = max(t_lo, -40.0)
-        hi = min(t_hi, 40.0)
-        if hi <= lo:
-            return 0.0
-        pts = sorted(p for p in pts if lo < p < hi)
-        edges = [lo, *pts, hi]
-        total = 0.0
-        for x0, x1 in itertools.pairwise(edges):
-            val, _ = integrate.quad(f, x0, x1, epsabs=1e-14, epsrel=1e-12, limit=200)
-            total += val
-        return float(min(max(total, 0.0), 1.0))
+    def _polygon(self, bn: np.ndarray) -> np.ndarray:
+        """Rank-2 polygon, exact via Owen's T (module docstring); ``bn`` (B, m_live) → (B,)."""
+        return polygon_prob(self.U2, bn)
 
     def _genz(self, bn: np.ndarray) -> float:
-        mvn = stats.multivariate_normal(mean=np.zeros(self.rank), cov=self.corr, allow_singular=True)
-        return float(mvn.cdf(bn, abseps=1e-10, releps=1e-10, maxpts=200_000 * self.rank))
+        mvn = stats.multivariate_normal(mean=np.zeros(self.rank), cov=self.corr, allow_singular=True,
+                                        abseps=1e-10, releps=1e-10, maxpts=200_000 * self.rank)
+        return float(mvn.cdf(bn, rng=np.random.default_rng(0)))
 
     def _qmc(self, bn: np.ndarray, log2_points: int = 18) -> tuple[float, float]:
         reps = []
