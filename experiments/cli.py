@@ -13,7 +13,9 @@ without it, ``solve`` / ``paper`` / ``render`` accept any extra arguments, passe
 :class:`experiments.config.EpsilonStudyConfig`, passed as ``args.study``: values given on the
 command line override those of ``--config`` (a file or a preset of ``experiments/presets/``).
 Sweep-time options that are not part of the study itself stay on ``args``: ``address``,
-``resume``, ``overwrite``, ``progress``.
+``resume``, ``overwrite``, ``progress``. Without ``--config`` and without any study option
+(only execution options such as ``--out``, ``--workers``, ``--resume``), ``epsilon`` runs the
+``epsilon_quick`` config preset.
 
 Exit codes: 0 success, 1 failure reported by the command, 2 usage or configuration error (also
 when a command is not available yet).
@@ -50,6 +52,8 @@ COMMANDS: dict[str, tuple[str, str]] = {
 }
 
 EXIT_USAGE = 2
+#: Config preset of ``collective-choice epsilon`` given no --config and no study option.
+DEFAULT_EPSILON_CONFIG = "epsilon_quick"
 
 
 class _NotAvailable(Exception):
@@ -109,7 +113,17 @@ def add_epsilon_arguments(parser: argparse.ArgumentParser) -> None:
     g.add_argument(
         "--methods", nargs="+", type=_str_list, metavar="M", help="exact, ppo, sac, td3, ..."
     )
-    g.add_argument("--rl-profile", choices=["quick", "full"], help="RL training budget")
+    g.add_argument(
+        "--rl-profile", choices=["quick", "full", "test"], help="RL training budget (test: smoke)"
+    )
+    g.add_argument(
+        "--rl-n-agents", nargs="+", type=_int_list, metavar="N", help="N values of the RL methods"
+    )
+    g.add_argument(
+        "--rl-settings", nargs="+", type=_str_list, metavar="SETTING", help="settings of RL methods"
+    )
+    g.add_argument("--rl-n-seeds", type=int, help="RL methods on the first K seeds only")
+    g.add_argument("--fit-min-n", type=int, help="smallest N of the log-log slope fits")
     r = parser.add_argument_group("execution")
     r.add_argument("--backend", choices=["local", "ray"], help="local process pool or Ray")
     r.add_argument("--address", help="Ray cluster address (implies --backend ray)")
@@ -136,6 +150,13 @@ def epsilon_config_from_args(args: argparse.Namespace) -> EpsilonStudyConfig:
     """
     mapping: dict[str, Any] = {}
     where = "command line"
+    study_options = (
+        "preset", "n_agents", "seeds", "n_seeds", "base_seed", "settings", "methods",
+        "rl_profile", "rl_n_agents", "rl_settings", "rl_n_seeds", "fit_min_n",
+    )
+    if not args.config and all(getattr(args, k, None) is None for k in study_options):
+        # `collective-choice epsilon` with no study option at all: the quick study.
+        args.config = DEFAULT_EPSILON_CONFIG
     if args.config:
         path = preset_path(args.config) if _looks_like_preset(args.config) else args.config
         mapping = load_mapping(path)
@@ -149,6 +170,10 @@ def epsilon_config_from_args(args: argparse.Namespace) -> EpsilonStudyConfig:
         "settings": _flatten(args.settings),
         "methods": _flatten(args.methods),
         "rl_profile": args.rl_profile,
+        "rl_n_agents": _flatten(args.rl_n_agents),
+        "rl_settings": _flatten(args.rl_settings),
+        "rl_n_seeds": args.rl_n_seeds,
+        "fit_min_n": args.fit_min_n,
         "backend": args.backend,
         "workers": args.workers,
         "out": args.out,
@@ -167,7 +192,8 @@ def epsilon_config_from_args(args: argparse.Namespace) -> EpsilonStudyConfig:
     if "preset" not in mapping:
         raise ConfigError(
             "no game preset given: pass --preset NAME or --config FILE|PRESET "
-            f"(config presets: {', '.join(preset_names())})"
+            f"(config presets: {', '.join(preset_names())}), or no study option at all for "
+            f"the {DEFAULT_EPSILON_CONFIG} study"
         )
     config = from_mapping(EpsilonStudyConfig, mapping, where=where)
     _check_game_preset(config.preset)

@@ -559,7 +559,12 @@ class EpsilonStudyConfig:
         F); ``"distribution"``: they only know the initial distribution (section 4, F_s).
     methods : how ε is measured: ``"exact"`` (the exact best-response oracle) or an RL deviator
         (``"ppo"``, ``"sac"``, ``"td3"``, ...).
-    rl_profile : training budget of the RL deviators (``"quick"`` for smoke tests).
+    rl_profile : training budget of the RL deviators (``agents.profiles``: ``"quick"``, ``"full"``,
+        or ``"test"``, seconds per deviator, for smoke tests only).
+    rl_n_agents, rl_settings : the RL methods run only at those of ``n_agents`` / ``settings``
+        that are listed here (empty: all); the exact oracle always runs on the whole grid.
+    rl_n_seeds : the RL methods run only on the first ``rl_n_seeds`` seeds (None: all).
+    fit_min_n : smallest N used in the log-log fits of ε against N (the analysis, not the runs).
     backend, workers : where the runs execute (see :func:`experiments.sweep.run_sweep`).
     out : output directory of the sweep.
     """
@@ -575,7 +580,11 @@ class EpsilonStudyConfig:
         default=("known", "distribution"), metadata={"min_items": 1}
     )
     methods: tuple[str, ...] = field(default=("exact",), metadata={"min_items": 1})
-    rl_profile: Literal["quick", "full"] = "quick"
+    rl_profile: Literal["quick", "full", "test"] = "quick"
+    rl_n_agents: tuple[int, ...] = field(default=(), metadata={"range": (2, None)})
+    rl_settings: tuple[Setting, ...] = ()
+    rl_n_seeds: int | None = field(default=None, metadata={"range": (1, None)})
+    fit_min_n: int = field(default=2, metadata={"range": (2, None)})
     backend: Literal["local", "ray"] = "local"
     workers: int = field(default=2, metadata={"range": (1, None)})
     out: str = "results/epsilon"
@@ -584,7 +593,7 @@ class EpsilonStudyConfig:
         problems = []
         if not self.preset:
             problems.append("preset: must be a non-empty game preset name")
-        for name in ("n_agents", "seeds", "settings", "methods"):
+        for name in ("n_agents", "seeds", "settings", "methods", "rl_n_agents", "rl_settings"):
             values = getattr(self, name)
             if len(set(values)) != len(values):
                 problems.append(f"{name}: duplicate values in {list(values)}")
@@ -614,10 +623,12 @@ class EpsilonStudyConfig:
         Order: N (outer), then setting, then method, then seed (inner). Every task carries
         ``preset``, ``n_agents``, ``setting``, ``method`` and ``rl_profile`` and the run seed
         (the same seed for every method, so methods are compared on common random numbers).
+        Tasks of methods other than ``"exact"`` are kept only at ``rl_n_agents``,
+        ``rl_settings`` and the first ``rl_n_seeds`` seeds (when these are given).
         """
         from experiments.sweep import grid
 
-        return grid(
+        tasks = grid(
             {
                 "n_agents": self.n_agents,
                 "setting": self.settings,
@@ -626,3 +637,13 @@ class EpsilonStudyConfig:
             seeds=self.seeds,
             constants={"preset": self.preset, "rl_profile": self.rl_profile},
         )
+        rl_seeds = set(self.seeds[: self.rl_n_seeds] if self.rl_n_seeds else self.seeds)
+
+        def keep(t) -> bool:
+            return t["method"] == "exact" or (
+                (not self.rl_n_agents or t["n_agents"] in self.rl_n_agents)
+                and (not self.rl_settings or t["setting"] in self.rl_settings)
+                and t.seed in rl_seeds
+            )
+
+        return [t for t in tasks if keep(t)]
