@@ -3,10 +3,13 @@
 * Empirical, l = 2: Theorem ``theorem:fixed1``. Sort the agents by d_i = β_12ᵀ x_i; with
   λ = (α/N, 1 − α/N) the threshold t(α) = δ_12 + θ_12ᵀx̄_0 + ξ_12ᵀp_λ is affine in α and
   α is a fixed point iff #{i : d_i ≤ t(α)} = α (eq:ineq–eq:ineq2). All α ∈ {0..N} are checked
-  in O(N log N); every candidate is then re-verified by exact counting with the canonical
-  argmin rule (ties to the lowest index).
-* Empirical, l ≥ 3: exhaustive search of the lattice {λ ∈ {0..N}^l : Σλ = N} (eq:finiteop),
-  vectorized in chunks. For N = 600, l = 3 this is 181 503 split evaluations.
+  in O(N log N) (the count bracketed with a rounding margin); every candidate is then re-verified
+  by exact counting with the canonical argmin rule (ties to the lowest index).
+* Empirical, l ≥ 3: exhaustive search of the lattice {λ ∈ {0..N}^l : Σλ = N} (eq:finiteop).
+  For l = 3 (N ≤ 2500) every lattice point is screened by exact 2-D dominance counts
+  (:class:`_DominanceScreen`, O(log N) per point after an O(N²) table) and the few survivors are
+  verified canonically; otherwise the lattice is counted canonically in vectorized chunks.
+  For N = 600, l = 3 this is 180 901 split evaluations.
 * Distributions, l = 2: f(α) = F_s(α, 1−α)_1 − α is continuous; scan a grid of α, bracket sign
   changes and refine each with Brent's method (bisection-safe; section 4's second method works
   for ξ_12(p_1−p_2) ≤ 0, this works for both signs).
@@ -88,11 +91,12 @@ def _empirical(game, pop: Empirical, max_lattice: int):
         lam = np.stack([alpha / N, 1 - alpha / N], axis=1)
         c = basins.offsets(pop.mean, lam)
         thr = c[:, 1] - c[:, 0]
-        count = np.searchsorted(ds, thr, side="right")
-        cand = set()
-        for a in np.flatnonzero(count == alpha):
-            cand.update({a - 1, a, a + 1})
-        cand = np.array(sorted(a for a in cand if 0 <= a <= N), dtype=int)
+        # the count #{d_i ≤ thr} is bracketed with a margin far above the rounding difference
+        # between d_i ≤ thr and the canonical s_0 ≤ s_1, so no fixed point is screened out
+        eps = _rounding_margin(pop, basins, c)
+        lo = np.searchsorted(ds, thr - eps, side="right")
+        hi = np.searchsorted(ds, thr + eps, side="right")
+        cand = np.flatnonzero((lo <= alpha) & (alpha <= hi))
         if cand.size == 0:
             return [], "ordering (Theorem theorem:fixed1)", N + 1
         lam_c = np.stack([cand, N - cand], axis=1)
@@ -104,11 +108,81 @@ def _empirical(game, pop: Empirical, max_lattice: int):
                          f"max_lattice = {max_lattice}; raise max_lattice or use a distribution "
                          "(Gaussian) description of the population")
     found = []
+    if l == 3 and N <= _DOMINANCE_MAX_N:
+        # screen every lattice point with exact dominance counts, verify the survivors canonically
+        screen = _DominanceScreen(pop, basins)
+        lattice = _lattice3(N)
+        for s0 in range(0, len(lattice), 1_000_000):
+            block = lattice[s0:s0 + 1_000_000]
+            cand = block[screen.candidates(block)]
+            for s0 in range(0, len(cand), 100_000):
+                sub = cand[s0:s0 + 100_000]
+                found.extend(sub[np.all(pop.counts(basins, sub / N) == sub, axis=1)])
+        return found, "exhaustive lattice search (eq:finiteop)", size
     chunk = max(1, int(4_000_000 // max(1, N * l)))
     for block in _lattice_chunks(N, l, chunk):
         cnt = pop.counts(basins, block / N)
         found.extend(block[np.all(cnt == block, axis=1)])
     return found, "exhaustive lattice search (eq:finiteop)", size
+
+
+_DOMINANCE_MAX_N = 2500
+
+
+def _lattice3(N: int) -> np.ndarray:
+    """All (a, b, N − a − b) with a, b ≥ 0, a + b ≤ N, as a ((N+1)(N+2)/2, 3) int array."""
+    sizes = np.arange(N + 1, 0, -1)  # for a = 0..N, b takes N − a + 1 values
+    a = np.repeat(np.arange(N + 1), sizes)
+    b = np.arange(a.size) - np.repeat(np.cumsum(sizes) - sizes, sizes)
+    return np.stack([a, b, N - a - b], axis=1)
+
+
+def _rounding_margin(pop: Empirical, basins, c: np.ndarray) -> float:
+    """A bound, with a factor > 10^5 to spare, on the rounding difference between comparing
+    s_ij = x_i·w_j + c_j with s_ik and comparing x_i·(w_j − w_k) (or Z_ij − Z_ik) with c_k − c_j."""
+    scale = float((np.abs(pop.X0) @ np.abs(basins.w).T).max() + np.abs(c).max())
+    return 1e-9 * scale + 1e-300
+
+
+class _DominanceScreen:
+    """Exact 2-D dominance counting for l = 3: bounds lo_j ≤ F(λ)_j ≤ hi_j for any batch of splits.
+
+    Agent i picks j iff Z_ij − Z_ia ≤ c_a − c_j and Z_ij − Z_ib ≤ c_b − c_j (Z = X0 wᵀ, c the
+    offsets; strict for the lower-indexed rival). With the agents sorted by the first difference and
+    ranked by the second, the table C[p, r] = #{first p agents with rank < r} (an (N+1)² cumulative
+    sum) answers each count with two binary searches. Shifting both thresholds by ∓ε
+    (:func:`_rounding_margin`) gives lo_j and hi_j around the canonical count (argmin of the
+    scores, ties to the lowest index); a lattice point can be a fixed point only if
+    lo_j ≤ λ_j N ≤ hi_j for every j. O((N + P) log N + N²) instead of O(P N).
+    """
+
+    def __init__(self, pop: Empirical, basins):
+        self.pop, self.basins = pop, basins
+        N = pop.size
+        Z = pop.X0 @ basins.w.T
+        self.parts = []
+        for j in range(3):
+            a, b = (k for k in range(3) if k != j)
+            da, db = Z[:, j] - Z[:, a], Z[:, j] - Z[:, b]
+            order = np.argsort(da, kind="stable")
+            rank_b = np.empty(N, dtype=np.int64)
+            rank_b[np.argsort(db, kind="stable")] = np.arange(N)
+            table = np.zeros((N + 1, N + 1), dtype=np.int32)
+            table[np.arange(1, N + 1), rank_b[order] + 1] = 1
+            table = table.cumsum(axis=0, dtype=np.int32).cumsum(axis=1, dtype=np.int32)
+            self.parts.append((j, a, b, da[order], np.sort(db), table))
+
+    def candidates(self, block: np.ndarray) -> np.ndarray:
+        """(P,) mask of the lattice points (P, 3) (counts) that may be fixed points."""
+        c = self.basins.offsets(self.pop.mean, block / self.pop.size)
+        eps = _rounding_margin(self.pop, self.basins, c)
+        keep = np.ones(block.shape[0], dtype=bool)
+        for j, a, b, das, dbs, table in self.parts:
+            ta, tb = c[:, a] - c[:, j], c[:, b] - c[:, j]
+            lo = table[np.searchsorted(das, ta - eps, side="right"), np.searchsorted(dbs, tb - eps, side="right")]
+            hi = table[np.searchsorted(das, ta + eps, side="right"), np.searchsorted(dbs, tb + eps, side="right")]
+            keep &= (lo <= block[:, j]) & (block[:, j] <= hi)
+        return keep
 
 
 def _lattice_chunks(N: int, l: int, chunk: int):
