@@ -130,6 +130,23 @@ def test_empirical_random_l3_l4_vs_brute_force(seed):
         assert {tuple(int(c) for c in e.counts) for e in eqs} == _brute_force_empirical(game, X0)
 
 
+@pytest.mark.parametrize("seed", range(6))
+def test_empirical_l3_search_equals_canonical_count_of_every_lattice_point(seed):
+    """The l = 3 search (screened) equals counting every lattice point with Empirical.counts."""
+    rng = np.random.default_rng(60 + seed)
+    game = random_game(rng, 1 + seed % 3, 3, steps=8, q=rng.uniform(0.5, 8.0))
+    N = int(rng.integers(20, 90))
+    X0 = rng.normal(0, 1.5, (N, game.n))
+    if seed % 2:
+        X0 = np.repeat(X0[: N // 3], 3, axis=0)
+        N = len(X0)
+    pop = Empirical(X0)
+    lattice = np.array(list(compositions(N, 3)))
+    ref = {tuple(int(c) for c in r) for r in lattice[np.all(pop.counts(game.basins, lattice / N) == lattice, axis=1)]}
+    eqs = game.fixed_points(pop, allow_empty=True)
+    assert {tuple(int(c) for c in e.counts) for e in eqs} == ref
+
+
 def test_empirical_duplicate_agents_and_ties():
     """Repeated initial states (exact ties in the counting) must not hide a fixed point."""
     game, X0 = _binary_sample(1, 10, steps=10)
