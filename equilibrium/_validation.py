@@ -13,10 +13,7 @@ import numpy as np
 
 def as_float_array(value, name: str, ndim: int | None = None) -> np.ndarray:
     """Return ``value`` as a finite float64 array, checking its number of dimensions."""
-    try:
-        arr = np.array(value, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise TypeError(f"{name} must be an array of real numbers, got {type(value).__name__}") from exc
+    arr = _to_float(value, name)
     if ndim is not None and arr.ndim != ndim:
         raise ValueError(f"{name} must be {ndim}-dimensional, got shape {arr.shape}")
     if not np.all(np.isfinite(arr)):
@@ -25,10 +22,18 @@ def as_float_array(value, name: str, ndim: int | None = None) -> np.ndarray:
     return arr
 
 
+def _to_float(value, name: str) -> np.ndarray:
+    """``value`` as a new float64 array; a TypeError naming ``name`` if it is not numeric/rectangular."""
+    try:
+        return np.array(value, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise TypeError(f"{name} must be an array of real numbers, got {type(value).__name__}") from exc
+
+
 def as_matrix(value, name: str, shape: tuple[int | None, int | None] = (None, None)) -> np.ndarray:
     """Return a finite 2-D float array; a scalar becomes a 1×1 matrix."""
-    arr = np.array(value, dtype=np.float64) if np.ndim(value) else np.array([[value]], dtype=float)
-    arr = as_float_array(arr, name, ndim=2)
+    arr = _to_float(value, name)
+    arr = as_float_array(arr.reshape(1, 1) if arr.ndim == 0 else arr, name, ndim=2)
     for axis, want in enumerate(shape):
         if want is not None and arr.shape[axis] != want:
             raise ValueError(f"{name} must have shape {_shape_str(shape)}, got {arr.shape}")
@@ -85,13 +90,13 @@ def as_system(A, B, targets) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     if A.shape[0] != A.shape[1]:
         raise ValueError(f"A must be square (n, n), got shape {A.shape}")
     n = A.shape[0]
-    B = np.asarray(B, dtype=float)
+    B = _to_float(B, "B")
     if B.ndim == 1 and B.shape[0] == n:
         B = B[:, None]
     B = as_matrix(B, "B", (n, None))
     if B.shape[1] < 1:
         raise ValueError(f"B must have at least one column, got shape {B.shape}")
-    targets = np.asarray(targets, dtype=float)
+    targets = _to_float(targets, "targets")
     if targets.ndim == 1 and n == 1:
         targets = targets[:, None]
     targets = as_float_array(targets, "targets", ndim=2)
