@@ -91,11 +91,10 @@ def plot_epsilon_vs_n(analysis: Any, path: str | Path) -> Path | None:
                 if np.all(np.isfinite(band_lo)):
                     ax.fill_between(grid, band_lo, band_hi, color=color, alpha=0.15, lw=0)
             drawn = True
-        ax.set_xscale("log")
+        _n_axis(ax, sorted({int(n) for n in N}))
         ax.set_yscale("log")
-        ax.set_xlabel("number of agents N")
         ax.set_title(_TITLES.get(setting, setting), fontsize=10)
-        ax.grid(True, which="both", alpha=0.3)
+        ax.grid(True, which="major", alpha=0.3)
         ax.legend(fontsize=7, loc="lower left")
     if not drawn:
         return None
@@ -134,23 +133,37 @@ def plot_rl_vs_n(analysis: Any, path: str | Path) -> Path | None:
             ax_gain.plot(N, y, color="k", marker=marker, ls=ls, ms=4, lw=1,
                          label=f"exact best response, {setting}")
             exact_done.add(setting)
+    ticks = sorted({r["N"] for r in rl})
     for ax in (ax_gain, ax_share):
-        ax.set_xscale("log")
-        ax.set_xlabel("number of agents N")
+        _n_axis(ax, ticks)
         ax.grid(True, which="both", alpha=0.3)
         ax.legend(fontsize=7)
     ax_gain.set_yscale("symlog", linthresh=1e-4)
     ax_gain.axhline(0.0, color="k", lw=0.6)
     ax_gain.set_ylabel("gain over the equilibrium policy  J_eq − J")
     ax_gain.set_title("deviator's gain (paired episodes, mean over seeds)", fontsize=10)
+    ax_share.set_yscale("symlog", linthresh=1.0)  # linear on [-1, 1], compressed beyond
     ax_share.axhline(0.0, color="k", lw=0.6)
-    ax_share.axhline(1.0, color="k", lw=0.6, ls=":")
-    ax_share.set_ylabel("recovery share  RL gain / exact gain")
+    ax_share.axhline(1.0, color="k", lw=0.8, ls=":", label="_full recovery")
+    ax_share.set_ylabel("recovery share  RL gain / exact gain  (symlog)")
     ax_share.set_title("share of the exact ε found by RL", fontsize=10)
     fig.tight_layout()
     path = Path(path)
     fig.savefig(path)
     return path
+
+
+def _n_axis(ax, ticks) -> None:
+    """Log x axis labelled with the study's N values as plain integers."""
+    from matplotlib.ticker import FixedLocator, NullFormatter, NullLocator, ScalarFormatter
+
+    ax.set_xscale("log")
+    ax.set_xlabel("number of agents N")
+    if len(ticks) <= 12:
+        ax.xaxis.set_major_locator(FixedLocator(ticks))
+        ax.xaxis.set_major_formatter(ScalarFormatter())
+        ax.xaxis.set_minor_locator(NullLocator())
+        ax.xaxis.set_minor_formatter(NullFormatter())
 
 
 def plot_study(analysis: Any, out_dir: str | Path) -> dict[str, Path]:

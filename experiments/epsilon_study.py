@@ -97,6 +97,7 @@ __all__ = [
     "initial_states",
     "main",
     "mean_ci",
+    "report",
     "rl_evaluation",
     "select_equilibrium",
     "summary_text",
@@ -842,6 +843,32 @@ def write_outputs(
         md += [f"![{name}]({path.name})", ""]
     paths["summary_md"] = atomic_write_text(out_dir / SUMMARY_MD, "\n".join(md))
     return paths
+
+
+def report(out_dir: str | Path, fit_min_n: int | None = None, plots: bool = True) -> StudyAnalysis:
+    """Re-analyze a finished (or partial) study directory: read its task records, rewrite
+    ``summary.csv``, ``slopes.csv``, ``summary.md`` and the plots, and return the analysis.
+
+    ``fit_min_n`` defaults to the value of the study config stored in ``run.json``.
+    """
+    import json
+
+    from experiments.config import from_mapping
+    from experiments.results import RUN_FILE, flatten_record
+    from experiments.sweep import load_records, load_tasks
+
+    out_dir = Path(out_dir)
+    run = json.loads((out_dir / RUN_FILE).read_text(encoding="utf-8"))
+    config = None
+    if run.get("config"):
+        config = from_mapping(EpsilonStudyConfig, run["config"], where=str(out_dir / RUN_FILE))
+    if fit_min_n is None:
+        fit_min_n = config.fit_min_n if config is not None else 2
+    tasks = load_tasks(out_dir)
+    records = [r for r in load_records(out_dir, tasks) if r is not None]
+    analysis = analyze([flatten_record(r) for r in records], fit_min_n=fit_min_n)
+    write_outputs(analysis, out_dir, config, plots=plots)
+    return analysis
 
 
 # ---------------------------------------------------------------------------------------------

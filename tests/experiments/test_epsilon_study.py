@@ -259,22 +259,41 @@ def test_no_study_option_runs_the_quick_config():
 # --- end to end ----------------------------------------------------------------------------------
 
 
+def rl_available() -> bool:
+    """agents.deviators, envs.deviation and stable-baselines3 installed (found, not imported)."""
+    from importlib.util import find_spec
+
+    return all(find_spec(m) is not None for m in ("stable_baselines3", "agents.deviators", "envs.deviation"))
+
+
 def test_epsilon_command_end_to_end_and_resume(tmp_path, capsys):
     out = tmp_path / "study"
+    rl = rl_available()  # one tiny PPO task through the pool when the RL stack is installed
+    methods = "exact,ppo" if rl else "exact"
     argv = ["epsilon", "--preset", PRESET, "--n-agents", "2,5,10,20", "--seeds", "0-1",
-            "--methods", "exact", "--workers", "2", "--out", str(out), "--no-progress"]
+            "--methods", methods, "--rl-profile", "test", "--rl-n-agents", "2",
+            "--rl-settings", "known", "--rl-n-seeds", "1", "--workers", "2", "--out", str(out),
+            "--no-progress"]
     assert cli.main(argv) == 0
     printed = capsys.readouterr().out
     assert "Log-log slopes" in printed and "eps_mean" in printed
-    for name in ("results.csv", "run.json", "summary.csv", "summary.md", "slopes.csv",
-                 "epsilon_vs_n.png"):
+    pngs = ["epsilon_vs_n.png", *(["rl_vs_n.png"] if rl else [])]
+    for name in ("results.csv", "run.json", "summary.csv", "summary.md", "slopes.csv", *pngs):
         assert (out / name).is_file() and (out / name).stat().st_size > 0, name
-    assert (out / "epsilon_vs_n.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    for name in pngs:
+        assert (out / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+        assert name in (out / "summary.md").read_text()
     run = json.loads((out / "run.json").read_text())
     assert run["config"]["preset"] == PRESET and run["config"]["n_agents"] == [2, 5, 10, 20]
+    assert run["config"]["methods"] == methods.split(",")
     assert run["environment"]["versions"]["numpy"] == np.__version__
-    rows = read_csv(out / "results.csv")
-    assert len(rows) == 4 * 2 * 2 and all(r["status"] == "ok" for r in rows)
+    all_rows = read_csv(out / "results.csv")
+    assert len(all_rows) == 4 * 2 * 2 + rl and all(r["status"] == "ok" for r in all_rows)
+    if rl:
+        (ppo,) = [r for r in all_rows if r["method"] == "ppo"]
+        assert (ppo["n_agents"], ppo["setting"], ppo["seed"]) == ("2", "known", "0")
+        assert float(ppo["exact_gain"]) >= 0 and ppo["rl_gain"] != "" and ppo["eps_mean"] == ""
+    rows = [r for r in all_rows if r["method"] == "exact"]
     # rows written by the worker processes equal this process's recomputation of the same task
     for r in rows[:3] + rows[-3:]:
         again = epsilon_task(make_task(int(r["n_agents"]), int(r["seed"]), r["setting"]))
@@ -295,7 +314,7 @@ def test_epsilon_command_end_to_end_and_resume(tmp_path, capsys):
     # resume: nothing to run, the same results
     before = (out / "results.csv").read_text()
     assert cli.main([*argv, "--resume"]) == 0
-    assert "ran 0, skipped 16" in capsys.readouterr().out
+    assert f"ran 0, skipped {16 + rl}" in capsys.readouterr().out
     assert (out / "results.csv").read_text() == before
 
 
@@ -314,13 +333,8 @@ def test_analyze_fits_only_exact_rows_above_fit_min_n():
 # --- RL deviator through the task function -------------------------------------------------------
 
 
+@pytest.mark.skipif(not rl_available(), reason="needs agents.deviators, envs.deviation and stable-baselines3")
 def test_rl_deviator_smoke_through_the_task_function():
-    pytest.importorskip("stable_baselines3", reason="the RL methods need stable-baselines3")
-    try:
-        import agents.deviators  # noqa: F401
-        import envs.deviation  # noqa: F401
-    except ImportError as exc:
-        pytest.skip(f"agents.deviators / envs.deviation not available: {exc}")
     row = epsilon_task(make_task(2, 0, "known", method="ppo", profile="test"))
     from agents.profiles import profile
 
