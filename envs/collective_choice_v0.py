@@ -65,11 +65,11 @@ r_{i,k} = −dt (q/2 |x_{i,k} − x̄_k|² + r/2 |u_{i,k}|²), evaluated at the 
 at the game's last step k = K − 1 the terminal cost M/2 min_j |x_{i,K} − p_j|² is subtracted as well.
 Σ_k r_{i,k} = −J_i exactly. ``infos[agent]`` after a step holds ``social_cost``, ``control_cost`` and
 ``terminal_cost`` (the three parts of this step's cost, so reward = −their sum; terminal_cost is 0
-before the last step), ``nearest_target`` (argmin_j M/2 |x_{i,k+1} − p_j|², the target whose terminal
-cost the agent would pay from where it is now, ties to the lowest index) and ``target``: the target the
-agent is heading to, which is the equilibrium's choice (its basin, eq:da, fixed at reset) when the env
-has an equilibrium, and ``nearest_target`` otherwise. ``reset`` returns infos with ``target`` and
-``nearest_target``.
+before the last step) and ``target``, the target the agent is heading to: without an equilibrium, the
+nearest target argmin_j M/2 |x_{i,k+1} − p_j|² (the target whose terminal cost the agent would pay
+from where it is now, ties to the lowest index); when the env has an equilibrium, the equilibrium's
+choice (the agent's basin, eq:da, fixed at reset), and then ``nearest_target`` holds the nearest one.
+``reset`` returns infos with the same ``target`` (and ``nearest_target``) keys.
 
 ## Starting State
 

@@ -107,7 +107,8 @@ class CollectiveChoiceCore:
         agent_types: (N,) integer type index of each agent, required when ``types`` has more than
             one type.
         record: keep the whole trajectory (:attr:`history`), O(K N n) memory.
-        check: validate U (shape, finiteness) in :meth:`step` (one extra pass over U).
+        check: convert U to float64 and validate it (shape, finiteness) in :meth:`step` (one extra pass
+            over U). With ``check=False`` U must already be a finite float64 (N, m) array.
 
     Usage::
 
@@ -222,7 +223,9 @@ class CollectiveChoiceCore:
         X0.setflags(write=False)
         self._X = X0
         self._k = 0
-        self._mean_path[0] = X0.mean(axis=0)
+        m = np.add.reduce(X0, axis=0)
+        m /= self.n_agents
+        self._mean_path[0] = m
         if self.record:
             self._X_hist = np.empty((self.steps + 1, self.n_agents, self.n))
             self._U_hist = np.empty((self.steps, self.n_agents, self.m))
@@ -231,35 +234,47 @@ class CollectiveChoiceCore:
 
     def step(self, U) -> CoreStep:
         """Apply U (N, m) at step k: stage costs at (x_k, u_k), then x_{k+1}; terminal cost at k = K−1."""
-        if self._X is None:
+        X = self._X
+        if X is None:
             raise RuntimeError("call reset(X0) first")
-        if self._k >= self.steps:
+        k = self._k
+        if k >= self.steps:
             raise RuntimeError(f"the episode has ended (k = K = {self.steps}); call reset()")
-        U = np.asarray(U, dtype=np.float64)
         if self.check:
+            U = np.asarray(U, dtype=np.float64)
             if U.shape != (self.n_agents, self.m):
                 raise ValueError(f"U must have shape ({self.n_agents}, {self.m}), got {U.shape}")
             if not np.isfinite(U).all():
                 bad = np.flatnonzero(~np.isfinite(U).all(axis=1))
                 raise ValueError(f"U must be finite: agents {bad[:10].tolist()} have NaN or inf controls")
-        X = self._X
-        social, control = self.stage_cost(X, U, self._mean_path[self._k])
-        Xn = self.transition(X, U)
+        dev = X - self._mean_path[k]
+        social = np.einsum("ij,ij->i", dev, dev)
+        social *= self._hq
+        control = np.einsum("ij,ij->i", U, U)
+        control *= self._hr
+        if self._rows is None:
+            Xn = X @ self._Ad.T
+            Xn += U @ self._Bd.T
+        else:
+            Xn = self.transition(X, U)
         Xn.setflags(write=False)
-        k = self._k + 1
+        k += 1
         done = k >= self.steps
+        rewards = social + control
         if done:
             terminal = self.terminal_cost(Xn)
-            rewards = -(social + control + terminal)
+            rewards += terminal
         else:
             terminal = np.zeros(self.n_agents)
-            rewards = -(social + control)
+        np.negative(rewards, out=rewards)
         if self.record:
-            self._U_hist[self._k] = U
+            self._U_hist[k - 1] = U
             self._X_hist[k] = Xn
         self._X = Xn
         self._k = k
-        self._mean_path[k] = Xn.mean(axis=0)
+        m = np.add.reduce(Xn, axis=0)
+        m /= self.n_agents
+        self._mean_path[k] = m
         return CoreStep(Xn, rewards, social, control, terminal, k, done)
 
     # ------------------------------------------------------------------ stateless pieces
@@ -275,7 +290,7 @@ class CollectiveChoiceCore:
     def stage_cost(self, X: np.ndarray, U: np.ndarray, mean: np.ndarray | None = None
                    ) -> tuple[np.ndarray, np.ndarray]:
         """(social, control), each (N,): dt q/2 |x_i − x̄|², dt r/2 |u_i|² (x̄ = X.mean(0) by default)."""
-        xbar = X.mean(axis=0) if mean is None else mean
+        xbar = np.add.reduce(X, axis=0) / X.shape[0] if mean is None else mean
         dev = X - xbar
         social = np.einsum("ij,ij->i", dev, dev)
         social *= self._hq

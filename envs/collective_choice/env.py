@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Mapping
+from math import isfinite
 from typing import ClassVar
 
 import numpy as np
@@ -144,6 +145,7 @@ class CollectiveChoiceEnv(ParallelEnv):
         # the float64 bound actually applied equals the space's (possibly float32) bound
         self.action_bound = bound.astype(dtype).astype(np.float64)
         self.action_bound.setflags(write=False)
+        self._neg_bound = -self.action_bound
         self._act_low = (-self.action_bound).astype(dtype)
         self._act_high = self.action_bound.astype(dtype)
         self.possible_agents = [f"agent_{i}" for i in range(n_agents)]
@@ -234,14 +236,17 @@ class CollectiveChoiceEnv(ParallelEnv):
         self._obs.reset(X)
         self._end = min(int(self.max_cycles), self.game.steps)
         self.agents = self.possible_agents[:]
+        self._all_false = dict.fromkeys(self.agents, False)
         self._choice = None if self.equilibrium is None else self.equilibrium.choice(X)
         self._choice_list = None if self._choice is None else self._choice.tolist()
         obs = self._obs.build(X, 0, self.core.mean)
         observations = dict(zip(self.agents, obs, strict=True))
         nearest = self.core.nearest_target(X).tolist()
-        target = nearest if self._choice is None else self._choice.tolist()
-        infos = {a: {"target": t, "nearest_target": j}
-                 for a, t, j in zip(self.agents, target, nearest, strict=True)}
+        if self._choice_list is None:
+            infos = {a: {"target": j} for a, j in zip(self.agents, nearest, strict=True)}
+        else:
+            infos = {a: {"target": t, "nearest_target": j}
+                     for a, t, j in zip(self.agents, self._choice_list, nearest, strict=True)}
         if self.render_mode == "human":
             self.render()
         return observations, infos
@@ -278,14 +283,17 @@ class CollectiveChoiceEnv(ParallelEnv):
                 if arr.shape != (m,):
                     raise ValueError(f"action of agent {a!r} must have shape ({m},), got shape {arr.shape}")
             raise ValueError(f"actions must stack to shape ({len(agents)}, {m})")  # pragma: no cover
-        finite = np.isfinite(U)
-        if not finite.all():
-            bad = np.flatnonzero(~finite.all(axis=1))
+        if not isfinite(np.add.reduce(U, axis=None)):  # one pass; overflow to inf falls to the exact check
+            bad = np.flatnonzero(~np.isfinite(U).all(axis=1))
+        else:
+            bad = ()
+        if len(bad):
             names = [agents[i] for i in bad[:5]]
             raise ValueError(f"action of agent {names[0]!r} is not finite ({rows[bad[0]]!r}); "
                              f"{len(bad)} agent(s) with NaN/inf actions: {names}")
         if self.clip_actions:
-            np.clip(U, -self.action_bound, self.action_bound, out=U)
+            np.minimum(U, self.action_bound, out=U)
+            np.maximum(U, self._neg_bound, out=U)
         return U
 
     def step(self, actions):
@@ -297,15 +305,20 @@ class CollectiveChoiceEnv(ParallelEnv):
         U = self._actions_array(actions)
         core = self.core
         X, rewards, social, control, terminal, k, terminated = core.step(U)
-        observations = dict(zip(agents, self._obs.build(X, k, core.mean), strict=False))
+        observations = dict(zip(agents, self._obs.build(X, k, core._mean_path[k]), strict=False))
         truncated = (not terminated) and k >= self._end
-        terminations = dict.fromkeys(agents, terminated)
-        truncations = dict.fromkeys(agents, truncated)
+        false = self._all_false
+        terminations = dict.fromkeys(agents, True) if terminated else false.copy()
+        truncations = dict.fromkeys(agents, True) if truncated else false.copy()
         nearest = core.nearest_target(X).tolist()
-        target = nearest if self._choice_list is None else self._choice_list
-        infos = {a: {"social_cost": s, "control_cost": c, "terminal_cost": t, "target": j, "nearest_target": jn}
-                 for a, s, c, t, j, jn in zip(agents, social.tolist(), control.tolist(), terminal.tolist(),
-                                              target, nearest, strict=False)}
+        if self._choice_list is None:
+            infos = {a: {"social_cost": s, "control_cost": c, "terminal_cost": t, "target": j}
+                     for a, s, c, t, j in zip(agents, social.tolist(), control.tolist(), terminal.tolist(), nearest,
+                                              strict=False)}
+        else:
+            infos = {a: {"social_cost": s, "control_cost": c, "terminal_cost": t, "target": j, "nearest_target": jn}
+                     for a, s, c, t, j, jn in zip(agents, social.tolist(), control.tolist(), terminal.tolist(),
+                                                  self._choice_list, nearest, strict=False)}
         rewards = dict(zip(agents, rewards.tolist(), strict=False))
         if terminated or truncated:
             self.agents = []

@@ -212,7 +212,7 @@ def test_step_before_reset_raises():
 def test_reward_is_minus_the_info_cost_parts_and_target_infos():
     env = cc.parallel_env(n_agents=8, **scalar_kw())
     _, info0 = env.reset(seed=0)
-    assert set(info0["agent_0"]) == {"target", "nearest_target"}
+    assert set(info0["agent_0"]) == {"target"}
     X = np.array(env.states)
     rng = np.random.default_rng(1)
     g = env.game
@@ -229,8 +229,8 @@ def test_reward_is_minus_the_info_cost_parts_and_target_infos():
             assert parts["social_cost"] == pytest.approx(g.dt * g.q / 2 * (Xprev[i, 0] - Xprev[:, 0].mean()) ** 2,
                                                          rel=1e-12)
             assert parts["control_cost"] == pytest.approx(g.dt * g.r / 2 * U[i, 0] ** 2, rel=1e-12)
-            assert parts["nearest_target"] == int(np.argmin(np.abs(X[i, 0] - g.targets[:, 0])))
-            assert parts["target"] == parts["nearest_target"]
+            assert set(parts) == {"social_cost", "control_cost", "terminal_cost", "target"}
+            assert parts["target"] == int(np.argmin(np.abs(X[i, 0] - g.targets[:, 0])))
     final_nearest = np.argmin(np.abs(X[:, 0, None] - g.targets[None, :, 0]), axis=1)
     term_costs = np.array([info[f"agent_{i}"]["terminal_cost"] for i in range(8)])
     np.testing.assert_allclose(term_costs, g.M / 2 * (X[:, 0] - g.targets[final_nearest, 0]) ** 2, rtol=1e-12)
@@ -247,6 +247,9 @@ def test_target_info_is_equilibrium_choice_when_given():
     assert [info[a]["target"] for a in env.agents] == choice.tolist()
     _, _, _, _, info = env.step({a: np.zeros(2) for a in env.agents})
     assert [info[a]["target"] for a in env.possible_agents] == choice.tolist()
+    X = np.array(env.states)
+    nearest = np.argmin(((X[:, None, :] - game.targets[None]) ** 2).sum(-1), axis=1)
+    assert [info[a]["nearest_target"] for a in env.possible_agents] == nearest.tolist()
 
 
 # ---------------------------------------------------------------------- clipping
