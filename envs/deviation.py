@@ -95,7 +95,8 @@ terminal cost is paid on that step); never truncated. ``step`` after the end rai
 CollectiveChoiceDeviationEnv(n_agents=None, *, game=None, preset=None, population=None,
                              initial_states=None, X0=None, x0_seed=0, deviator=None,
                              equilibrium=None, selection=0, others=None, observation="local",
-                             action_scale=None, dtype=np.float32, render_mode=None)
+                             action_scale=None, dtype=np.float32, render_mode=None,
+                             agent_types=None, deviator_type=None)
 ```
 
 * ``n_agents``: N ≥ 2 (default the preset's, or ``len(X0)``).
@@ -112,6 +113,33 @@ CollectiveChoiceDeviationEnv(n_agents=None, *, game=None, preset=None, populatio
   (which contains the deviator) this ignores their O(1/N) reaction, and the oracle's values are
   first-order (see :mod:`equilibrium.exploitability`).
 * ``observation``: a mode of the table; ``action_scale``: (m,) or scalar b; ``dtype``: of the spaces.
+* ``agent_types``, ``deviator_type``: NonuniformGame only (Nonuniform populations).
+
+## Nonuniform populations (paper section 5)
+
+``game`` may be an :class:`equilibrium.NonuniformGame` (or ``preset`` a name of
+``equilibrium.presets_nonuniform``, e.g. "scalar_preferences"): each agent has a type θ (its own
+(Ad_θ, Bd_θ) and terminal weights M_θj). The others play their per-type laws u = −K_{j,k}^θ x − f_{j,k}^θ
+(eq:ctrinit) of the nonuniform equilibrium; the deviator has a type too: its dynamics, terminal cost
+(reward) and equilibrium law are its type's, and the oracle's best response uses them
+(:func:`equilibrium.best_responses` with ``agent_types``). Agent types:
+
+* ``agent_types`` (N,): fixed types for every episode. Default: the equilibrium's own (an Empirical
+  equilibrium of these N agents); with ``initial_states="fixed"`` and a Gaussian population, drawn once
+  with ``numpy.random.default_rng([x0_seed, 1])`` from the game's type weights; required for an
+  Empirical population with several types.
+* otherwise (``"resample"``): drawn i.i.d. with the game's weights at every reset (``self.np_random``,
+  after the deviator index and X0), independent of the initial states, as in section 5.
+* ``deviator_type``: the deviator's type. Drawn types: the deviator's entry is set to it. Fixed or
+  given types: the deviator is drawn among the agents of that type (a fixed ``deviator`` must have it).
+* ``reset(options={"agent_types": ...})`` (resample mode): the types of one episode.
+
+The observation layouts are unchanged and do not include the type (fix ``deviator_type`` to train a
+learner for one type); ``info["deviator_type"]`` and ``env.episode_types`` report them. The default
+``action_scale`` is 1.5 times the largest equilibrium control of every type and target over the
+population's initial states (probability 1 − 10⁻⁹ for Gaussians, exact for Empirical) *along this
+equilibrium* (its path is fixed), not over every split as in the uniform case. ``others`` must then
+have ``rollout(game, X0, agent_types=...)``.
 
 ## Version History
 
@@ -125,13 +153,15 @@ from typing import ClassVar
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
+from scipy.stats import chi2
 
-from equilibrium import Empirical, Equilibrium, Game, Gaussian, GaussianMixture, best_responses
+from equilibrium import Empirical, Equilibrium, Game, Gaussian, GaussianMixture, NonuniformGame, best_responses
 from equilibrium.presets import DEFAULT_PRESET
 from equilibrium.presets import preset as get_preset
+from equilibrium.presets_nonuniform import NONUNIFORM_PRESETS, nonuniform_preset
 
-from .collective_choice.bounds import equilibrium_control_bound
-from .collective_choice.core import CollectiveChoiceCore
+from .collective_choice.bounds import P_OUTSIDE, equilibrium_control_bound
+from .collective_choice.core import CollectiveChoiceCore, TypeTable
 
 __all__ = ["ENV_ID", "MODES", "CollectiveChoiceDeviationEnv"]
 
@@ -149,11 +179,12 @@ class CollectiveChoiceDeviationEnv(gym.Env):
 
     metadata: ClassVar[dict] = {"render_modes": [], "render_fps": 10}
 
-    def __init__(self, n_agents: int | None = None, *, game: Game | None = None, preset: str | None = None,
-                 population=None, initial_states: str | None = None, X0=None, x0_seed: int = 0,
-                 deviator: int | None = None, equilibrium: Equilibrium | None = None, selection: int = 0,
-                 others=None, observation: str = "local", action_scale=None, dtype=np.float32,
-                 render_mode: str | None = None):
+    def __init__(self, n_agents: int | None = None, *, game: Game | NonuniformGame | None = None,
+                 preset: str | None = None, population=None, initial_states: str | None = None, X0=None,
+                 x0_seed: int = 0, deviator: int | None = None, equilibrium: Equilibrium | None = None,
+                 selection: int = 0, others=None, observation: str = "local", action_scale=None,
+                 dtype=np.float32, render_mode: str | None = None, agent_types=None,
+                 deviator_type: int | None = None):
         if render_mode is not None:
             raise ValueError(f"render_mode must be None (this env does not render), got {render_mode!r}")
         self.render_mode = None
@@ -167,10 +198,15 @@ class CollectiveChoiceDeviationEnv(gym.Env):
             if equilibrium is not None and preset is None:
                 game = equilibrium.game
             else:
-                pre = get_preset(DEFAULT_PRESET if preset is None else preset)
+                name = DEFAULT_PRESET if preset is None else preset
+                pre = nonuniform_preset(name) if name in NONUNIFORM_PRESETS else get_preset(name)
                 game = pre.game()
-        if not isinstance(game, Game):
-            raise TypeError(f"game must be an equilibrium.Game, got {type(game).__name__}")
+        if not isinstance(game, Game | NonuniformGame):
+            raise TypeError(f"game must be an equilibrium.Game or NonuniformGame, got {type(game).__name__}")
+        nonuniform = isinstance(game, NonuniformGame)
+        if not nonuniform and (agent_types is not None or deviator_type is not None):
+            raise ValueError("agent_types and deviator_type are only for a NonuniformGame (section 5); got "
+                             f"agent_types={agent_types!r}, deviator_type={deviator_type!r}")
         if population is None:
             if equilibrium is not None:
                 population = equilibrium.population
@@ -212,6 +248,27 @@ class CollectiveChoiceDeviationEnv(gym.Env):
         if deviator is not None and (isinstance(deviator, bool) or not isinstance(deviator, int | np.integer)
                                      or not 0 <= deviator < N):
             raise ValueError(f"deviator must be None or an integer in [0, {N}), got {deviator!r}")
+        types_fixed = None
+        if nonuniform:
+            if deviator_type is not None:
+                deviator_type = game._check_type_index(deviator_type)
+            if agent_types is None and equilibrium is not None and getattr(equilibrium, "agent_types", None) \
+                    is not None and equilibrium.agent_types.size == N:
+                agent_types = equilibrium.agent_types
+            if agent_types is None and initial_states == "fixed":
+                if isinstance(population, Empirical) and game.n_types > 1:
+                    raise ValueError("agent_types (N,) is required with an Empirical population of a NonuniformGame "
+                                     f"with {game.n_types} types (each agent's type is part of the population)")
+                agent_types = np.random.default_rng([x0_seed, 1]).choice(game.n_types, size=N, p=game.weights)
+            if agent_types is not None:
+                types_fixed = game.check_agent_types(agent_types, N)
+                types_fixed.setflags(write=False)
+                if deviator_type is not None:
+                    if not np.any(types_fixed == deviator_type):
+                        raise ValueError(f"deviator_type = {deviator_type}: no agent has this type")
+                    if deviator is not None and types_fixed[deviator] != deviator_type:
+                        raise ValueError(f"deviator {deviator} has type {types_fixed[deviator]}, not deviator_type "
+                                         f"= {deviator_type}")
         if observation not in MODES:
             raise ValueError(f"observation must be one of {MODES}, got {observation!r}")
         dtype = np.dtype(dtype)
@@ -220,25 +277,29 @@ class CollectiveChoiceDeviationEnv(gym.Env):
         # ------------------------------------------------------------ equilibrium
         eq_population = Empirical(X0) if initial_states == "fixed" else population
         if equilibrium is None:
-            eqs = game.fixed_points(eq_population)
+            eqs = (game.fixed_points(eq_population, types_fixed) if nonuniform and initial_states == "fixed"
+                   else game.fixed_points(eq_population))
             if isinstance(selection, bool) or not isinstance(selection, int | np.integer) or \
                     not -len(eqs) <= selection < len(eqs):
                 raise ValueError(f"selection must index the {len(eqs)} equilibria (sorted by social cost), "
                                  f"got {selection!r}")
             equilibrium = eqs[selection]
         elif equilibrium.game is not game:
-            same = (equilibrium.game.steps == game.steps and np.array_equal(equilibrium.game.A, game.A)
-                    and np.array_equal(equilibrium.game.B, game.B)
-                    and np.array_equal(equilibrium.game.targets, game.targets)
-                    and (equilibrium.game.q, equilibrium.game.r, equilibrium.game.M, equilibrium.game.T)
-                    == (game.q, game.r, game.M, game.T))
+            eg = equilibrium.game
+            if isinstance(eg, NonuniformGame) != nonuniform:
+                raise ValueError(f"equilibrium was computed for a {type(eg).__name__}, the game is a "
+                                 f"{type(game).__name__}")
+            same = (eg.steps == game.steps and np.array_equal(eg.A, game.A) and np.array_equal(eg.B, game.B)
+                    and np.array_equal(eg.targets, game.targets) and np.array_equal(eg.M, game.M)
+                    and (eg.q, eg.r, eg.T) == (game.q, game.r, game.T))
             if not same:
                 raise ValueError("equilibrium was computed for a different game than the one given")
         if others is not None and not callable(getattr(others, "rollout", None)):
             raise TypeError(f"others must have a rollout(game, X0) method, got {type(others).__name__}")
         # ------------------------------------------------------------ spaces
         if action_scale is None:
-            scale = equilibrium_control_bound(game, eq_population, N)
+            scale = (_nonuniform_control_bound(equilibrium, eq_population) if nonuniform
+                     else equilibrium_control_bound(game, eq_population, N))
         else:
             scale = np.broadcast_to(np.asarray(action_scale, dtype=np.float64), (game.m,)).copy()
             if not np.all(np.isfinite(scale)) or np.any(scale <= 0):
@@ -267,7 +328,16 @@ class CollectiveChoiceDeviationEnv(gym.Env):
         self.observation_mode = observation
         self.dtype = dtype
         self.fixed_deviator = None if deviator is None else int(deviator)
-        self.core = CollectiveChoiceCore(game, 1, check=False)
+        self.nonuniform = nonuniform
+        self.agent_types = types_fixed
+        self.deviator_type = deviator_type
+        if nonuniform:  # one single-agent simulator per type (the deviator's dynamics and terminal weights)
+            self._cores = [CollectiveChoiceCore(game, 1, types=TypeTable(game.Ad[t:t + 1], game.Bd[t:t + 1],
+                                                                         game.M[t:t + 1]), check=False)
+                           for t in range(game.n_types)]
+        else:
+            self._cores = [CollectiveChoiceCore(game, 1, check=False)]
+        self.core = self._cores[0]
         self._X0_fixed = X0
         self._fixed_cache = None  # (X, U, total, choice, oracle result) for fixed X0
         self._episode = None
@@ -275,52 +345,77 @@ class CollectiveChoiceDeviationEnv(gym.Env):
         self._x = None
 
     # ---------------------------------------------------------------- episode set-up
-    def _population_trajectories(self, X0):
+    def _population_trajectories(self, X0, types=None):
+        if not self.nonuniform:
+            if self.others is None:
+                X, U = self.equilibrium.rollout(X0)
+            else:
+                X, U = self.others.rollout(self.game, X0)
+                X, U = self.game._check_trajectory(X, U)
+            return X, U
         if self.others is None:
-            X, U = self.equilibrium.rollout(X0)
-        else:
-            X, U = self.others.rollout(self.game, X0)
-            X, U = self.game._check_trajectory(X, U)
+            return self.equilibrium.rollout(X0, agent_types=types)
+        X, U = self.others.rollout(self.game, X0, agent_types=types)
+        X, U = np.asarray(X, dtype=np.float64), np.asarray(U, dtype=np.float64)
+        K, N = self.game.steps, X0.shape[0]
+        if X.shape != (K + 1, N, self.game.n) or U.shape != (K, N, self.game.m):
+            raise ValueError(f"others.rollout must return X ({K + 1}, {N}, {self.game.n}) and U ({K}, {N}, "
+                             f"{self.game.m}), got {X.shape} and {U.shape}")
         return X, U
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         """Start an episode (Starting State); returns (observation, info)."""
         super().reset(seed=seed)
         options = {} if options is None else dict(options)
-        unknown = set(options) - {"deviator", "X0"}
+        allowed = ("deviator", "X0", "agent_types") if self.nonuniform else ("deviator", "X0")
+        unknown = set(options) - set(allowed)
         if unknown:
-            raise ValueError(f"unknown reset option(s) {sorted(unknown)}; allowed: 'deviator', 'X0'")
+            raise ValueError(f"unknown reset option(s) {sorted(unknown)}; allowed: "
+                             f"{', '.join(repr(a) for a in allowed)}")
         N = self.n_agents
         d = options.get("deviator", self.fixed_deviator)
-        if d is None:
-            d = int(self.np_random.integers(N))
-        elif isinstance(d, bool) or not isinstance(d, int | np.integer) or not 0 <= d < N:
+        if d is not None and (isinstance(d, bool) or not isinstance(d, int | np.integer) or not 0 <= d < N):
             raise ValueError(f"options['deviator'] must be an integer in [0, {N}), got {d!r}")
-        d = int(d)
+        types = self.agent_types
         if self.initial_states == "fixed":
-            if "X0" in options:
-                raise ValueError("options['X0'] is only allowed with initial_states='resample'; "
-                                 "build a new env for other fixed initial states")
+            if "X0" in options or "agent_types" in options:
+                raise ValueError("options['X0'] and options['agent_types'] are only allowed with "
+                                 "initial_states='resample'; build a new env for other fixed initial states")
+            d = self._pick_deviator(d, types, drawn=False)
             if self._fixed_cache is None:
-                X, U = self._population_trajectories(self._X0_fixed)
-                res = best_responses(self.game, trajectories=(X, U))
+                X, U = self._population_trajectories(self._X0_fixed, types)
+                res = best_responses(self.game, trajectories=(X, U), **self._types_kw(types))
                 self._fixed_cache = (X, U, X.sum(axis=1), res)
             X, U, total, res = self._fixed_cache
             row = d
         else:
+            if self.nonuniform and "agent_types" in options:
+                types = self.game.check_agent_types(options["agent_types"], N)
+            drawn = self.nonuniform and types is None
+            d = self._pick_deviator(d, types, drawn)
             if "X0" in options:
                 X0 = self.game._check_states(options["X0"], "options['X0']")
                 if X0.shape[0] != N:
                     raise ValueError(f"options['X0'] must have shape ({N}, {self.game.n}), got {X0.shape}")
             else:
                 X0 = self.population.sample(N, self.np_random)
-            X, U = self._population_trajectories(X0)
+            if drawn:  # section 5: types i.i.d. with the game's weights, independent of X0
+                types = self.np_random.choice(self.game.n_types, size=N, p=self.game.weights)
+                if self.deviator_type is not None:
+                    types[d] = self.deviator_type
+            X, U = self._population_trajectories(X0, types)
             total = X.sum(axis=1)
-            res = best_responses(self.game, trajectories=(X, U), agents=[d])
+            res = best_responses(self.game, trajectories=(X, U), agents=[d], **self._types_kw(types))
             row = 0
         others_sum = total - X[:, d]
-        eq_target = int(self.equilibrium.choice(X[0, d:d + 1])[0]) if self.others is None else \
-            int(self.core.nearest_target(X[-1, d:d + 1])[0])
+        theta = int(types[d]) if self.nonuniform else 0
+        self.core = self._cores[theta]
+        if self.others is not None:
+            eq_target = int(self.core.nearest_target(X[-1, d:d + 1])[0])
+        elif self.nonuniform:
+            eq_target = int(self.equilibrium.choice(X[0, d:d + 1], agent_types=types[d:d + 1])[0])
+        else:
+            eq_target = int(self.equilibrium.choice(X[0, d:d + 1])[0])
         X0 = X[0]
         z0 = (X0.sum(axis=0) - X0[d]) / (N - 1)
         self._episode = {
@@ -332,10 +427,31 @@ class CollectiveChoiceDeviationEnv(gym.Env):
             "exact_gain": float(res.eps[row]),
             "cost": 0.0,
             "br_controls": None,
+            "types": types,
+            "deviator_type": theta,
         }
         self._k = 0
         self._x = X0[d].copy()
         return self._observation(), self._summary(final=False)
+
+    def _types_kw(self, types) -> dict:
+        return {"agent_types": types} if self.nonuniform else {}
+
+    def _pick_deviator(self, d, types, drawn: bool) -> int:
+        """The episode's deviator: d if given, else uniform over all agents. With ``deviator_type`` and
+        types that are not drawn for this episode (fixed or given), the deviator must have that type
+        (drawn uniformly among the agents of that type); drawn types get the deviator's type set."""
+        check = self.deviator_type is not None and types is not None and not drawn
+        if d is not None:
+            if check and types[d] != self.deviator_type:
+                raise ValueError(f"deviator {d} has type {types[d]}, not deviator_type = {self.deviator_type}")
+            return int(d)
+        if check:
+            pool = np.flatnonzero(types == self.deviator_type)
+            if pool.size == 0:
+                raise ValueError(f"deviator_type = {self.deviator_type}: no agent has this type")
+            return int(pool[self.np_random.integers(pool.size)])
+        return int(self.np_random.integers(self.n_agents))
 
     # ---------------------------------------------------------------- step
     def step(self, action):
@@ -401,6 +517,8 @@ class CollectiveChoiceDeviationEnv(gym.Env):
         ep = self._episode
         info = {k: ep[k] for k in ("deviator", "equilibrium_target", "best_response_target",
                                    "equilibrium_cost", "best_response_cost", "exact_gain")}
+        if self.nonuniform:
+            info["deviator_type"] = ep["deviator_type"]
         if final:
             gain = ep["equilibrium_cost"] - ep["cost"]
             info["deviator_cost"] = ep["cost"]
@@ -416,6 +534,13 @@ class CollectiveChoiceDeviationEnv(gym.Env):
         if self._episode is None:
             raise RuntimeError("call reset() first")
         return self._episode["deviator"]
+
+    @property
+    def episode_types(self) -> np.ndarray | None:
+        """(N,) this episode's agent types (NonuniformGame), else None."""
+        if self._episode is None:
+            raise RuntimeError("call reset() first")
+        return self._episode["types"]
 
     @property
     def state(self) -> np.ndarray:
@@ -438,7 +563,8 @@ class CollectiveChoiceDeviationEnv(gym.Env):
             raise RuntimeError("call reset() first")
         k = min(self._k, self.game.steps - 1)
         if self.others is None:
-            u = self.equilibrium.control(k, self._x[None], np.array([ep["equilibrium_target"]]))[0]
+            kw = {"agent_types": np.array([ep["deviator_type"]])} if self.nonuniform else {}
+            u = self.equilibrium.control(k, self._x[None], np.array([ep["equilibrium_target"]]), **kw)[0]
         else:
             u = ep["U"][k, ep["deviator"]]
         return u / self.action_scale
@@ -455,9 +581,52 @@ class CollectiveChoiceDeviationEnv(gym.Env):
             raise RuntimeError("call reset() first")
         if ep["br_controls"] is None:
             res = best_responses(self.game, trajectories=(ep["X"], ep["U"]), agents=[ep["deviator"]],
-                                 return_trajectories=True)
+                                 return_trajectories=True, **self._types_kw(ep["types"]))
             ep["br_controls"] = res.best_response_controls[:, 0] / self.action_scale
         return ep["br_controls"].copy()
+
+
+def _nonuniform_control_bound(eq, population, margin: float = 1.5) -> np.ndarray:
+    """(m,) b with |u_{k,c}| ≤ b_c for the controls of a nonuniform equilibrium, every type and target.
+
+    Along the equilibrium (its anticipated path x̂ is fixed) an agent of type θ heading to target j
+    from x_0 plays u_k = −K_{j,k}^θ x_k − f_{j,k}^θ (eq:ctrinit) with x_k = Φ_j^θ(k) x_0 + o_j^θ(k), so
+    u_k = G x_0 + h is affine in x_0. Its maximum over the population's region of initial states is
+    |G c + h|_c + |(G L)_c| over an ellipsoid {c + L z : |z| ≤ 1} (each Gaussian component, radius
+    the χ² quantile of 1 − P_OUTSIDE, as in ``envs.collective_choice.bounds``), or the exact maximum
+    over the agents of an Empirical population. Taken over every type θ and target j (a deviator of
+    any type may head anywhere), times ``margin``; a component whose bound is 0 gets 10⁻³ of the
+    largest. Unlike the uniform bound it holds for this equilibrium, not every split.
+    """
+    game = eq.game
+    K = game.steps
+    gain = np.moveaxis(eq.tracking.gain, 2, 1)                      # (types, l, K, m, n)
+    ff = np.moveaxis(eq.tracking.feedforward, 2, 1)                 # (types, l, K, m)
+    Phi = game.closed_loop_transitions[:, :, :K]                    # (types, l, K, n, n)
+    off = game.coefficients(eq.mean_path).offsets[:, :, :K]         # (types, l, K, n)
+    G = -np.einsum("tjkmn,tjkna->tjkma", gain, Phi)
+    h = -np.einsum("tjkmn,tjkn->tjkm", gain, off) - ff
+    bound = np.zeros(game.m)
+    if isinstance(population, Empirical):
+        X0 = population.X0
+        for t in range(game.n_types):  # loop over types and targets; (K, N, m) each
+            for j in range(game.l):
+                u = np.einsum("kma,na->knm", G[t, j], X0) + h[t, j][:, None, :]
+                bound = np.maximum(bound, np.abs(u).max(axis=(0, 1)))
+    else:
+        comps = population.components if isinstance(population, GaussianMixture) else (population,)
+        for comp in comps:  # loop over mixture components
+            vals, vecs = np.linalg.eigh(np.asarray(comp.cov, dtype=float))
+            keep = vals > 1e-12 * max(1.0, float(vals.max(initial=0.0)))
+            F = vecs[:, keep] * np.sqrt(vals[keep])
+            rho = float(np.sqrt(chi2.ppf(1.0 - P_OUTSIDE, df=max(int(keep.sum()), 1))))
+            GF = np.einsum("tjkma,ar->tjkmr", G, F)
+            spread = rho * np.sqrt(np.einsum("tjkmr,tjkmr->tjkm", GF, GF))
+            centre = np.abs(np.einsum("tjkma,a->tjkm", G, comp.mean) + h)
+            bound = np.maximum(bound, (centre + spread).max(axis=(0, 1, 2)))
+    bound = margin * bound
+    top = float(bound.max())
+    return np.maximum(bound, 1e-3 * top if top > 0 else 1.0)
 
 
 if ENV_ID not in gym.registry:
