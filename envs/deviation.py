@@ -135,15 +135,15 @@ CollectiveChoiceDeviationEnv(n_agents=None, *, game=None, preset=None, populatio
 * ``reset(options={"agent_types": ...})`` (resample mode): the types of one episode.
 
 The observation layouts are unchanged and do not include the type (fix ``deviator_type`` to train a
-learner for one type); ``info["deviator_type"]`` and ``env.episode_types`` report them. The default
-``action_scale`` is 1.5 times the largest equilibrium control of every type and target over the
-population's initial states (probability 1 − 10⁻⁹ for Gaussians, exact for Empirical) *along this
-equilibrium* (its path is fixed), not over every split as in the uniform case. ``others`` must then
-have ``rollout(game, X0, agent_types=...)``.
+learner for one type); ``info["deviator_type"]``, ``env.deviator_type`` and ``env.episode_types``
+report them. The default ``action_scale`` is 1.5 times the largest equilibrium control of every type
+and target over the population's initial states (probability 1 − 10⁻⁹ for Gaussians, exact for
+Empirical) *along this equilibrium* (its path is fixed), not over every split as in the uniform
+case. ``others`` must then have ``rollout(game, X0, agent_types=...)``.
 
 ## Version History
 
-* v0: initial version.
+* v0: initial version; NonuniformGame (section 5) support added without changing the uniform behaviour.
 """
 
 from __future__ import annotations
@@ -330,7 +330,7 @@ class CollectiveChoiceDeviationEnv(gym.Env):
         self.fixed_deviator = None if deviator is None else int(deviator)
         self.nonuniform = nonuniform
         self.agent_types = types_fixed
-        self.deviator_type = deviator_type
+        self.fixed_deviator_type = deviator_type
         if nonuniform:  # one single-agent simulator per type (the deviator's dynamics and terminal weights)
             self._cores = [CollectiveChoiceCore(game, 1, types=TypeTable(game.Ad[t:t + 1], game.Bd[t:t + 1],
                                                                          game.M[t:t + 1]), check=False)
@@ -401,8 +401,8 @@ class CollectiveChoiceDeviationEnv(gym.Env):
                 X0 = self.population.sample(N, self.np_random)
             if drawn:  # section 5: types i.i.d. with the game's weights, independent of X0
                 types = self.np_random.choice(self.game.n_types, size=N, p=self.game.weights)
-                if self.deviator_type is not None:
-                    types[d] = self.deviator_type
+                if self.fixed_deviator_type is not None:
+                    types[d] = self.fixed_deviator_type
             X, U = self._population_trajectories(X0, types)
             total = X.sum(axis=1)
             res = best_responses(self.game, trajectories=(X, U), agents=[d], **self._types_kw(types))
@@ -441,15 +441,15 @@ class CollectiveChoiceDeviationEnv(gym.Env):
         """The episode's deviator: d if given, else uniform over all agents. With ``deviator_type`` and
         types that are not drawn for this episode (fixed or given), the deviator must have that type
         (drawn uniformly among the agents of that type); drawn types get the deviator's type set."""
-        check = self.deviator_type is not None and types is not None and not drawn
+        check = self.fixed_deviator_type is not None and types is not None and not drawn
         if d is not None:
-            if check and types[d] != self.deviator_type:
-                raise ValueError(f"deviator {d} has type {types[d]}, not deviator_type = {self.deviator_type}")
+            if check and types[d] != self.fixed_deviator_type:
+                raise ValueError(f"deviator {d} has type {types[d]}, not deviator_type = {self.fixed_deviator_type}")
             return int(d)
         if check:
-            pool = np.flatnonzero(types == self.deviator_type)
+            pool = np.flatnonzero(types == self.fixed_deviator_type)
             if pool.size == 0:
-                raise ValueError(f"deviator_type = {self.deviator_type}: no agent has this type")
+                raise ValueError(f"deviator_type = {self.fixed_deviator_type}: no agent has this type")
             return int(pool[self.np_random.integers(pool.size)])
         return int(self.np_random.integers(self.n_agents))
 
@@ -534,6 +534,13 @@ class CollectiveChoiceDeviationEnv(gym.Env):
         if self._episode is None:
             raise RuntimeError("call reset() first")
         return self._episode["deviator"]
+
+    @property
+    def deviator_type(self) -> int:
+        """This episode's deviator's type (0 in a uniform game)."""
+        if self._episode is None:
+            raise RuntimeError("call reset() first")
+        return self._episode["deviator_type"]
 
     @property
     def episode_types(self) -> np.ndarray | None:

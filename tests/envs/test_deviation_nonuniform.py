@@ -74,7 +74,7 @@ def test_equilibrium_and_best_response_replay_per_type(initial_states):
                                            deviator_type=theta, observation="mean")
         for seed in range(2):
             _, info0 = env.reset(seed=seed)
-            assert info0["deviator_type"] == theta == env.episode_types[env.deviator]
+            assert info0["deviator_type"] == theta == env.episode_types[env.deviator] == env.deviator_type
             seen.add(theta)
             total, info, Xd, Ud = play(env, lambda e: e.equilibrium_action())
             scale = max(1.0, info["equilibrium_cost"])
