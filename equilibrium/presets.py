@@ -87,34 +87,79 @@ def register(p: Preset) -> Preset:
     return p
 
 
+_BINARY_NOTE = (
+    "The paper does not state q, r, M, T; chosen (experiments/tune_presets.py, binary part): q = 1.75, "
+    "r = 1, M = 50, T = 1, 100 steps, so that S(Sigma0) = {|x1| < 14.98}, the paper's 'region "
+    "delimited by x = -15 and x = 15'. Equilibria at mu0 = (0.5, 5): lambda = (1.00, 0.00), "
+    "(0.54, 0.46) (unstable), (0.00, 1.00); paper: (0.89, 0.11), (0.4, 0.6), (0, 1). Its first two "
+    "cannot be matched: with Sigma0 = 15 I_2, S = +-15 forces s/sigma >= 5.3 hence a left split "
+    ">= 0.99, and the reflection x1 -> -x1 puts the unstable split above 0.5 when mu0 is right of 0.")
+
 register(Preset(
     name="paper_binary",
     description=(
         "Section 6, Gaussian binary choice (Figs 9-11): A = B = I_2, p = (-20, 0), (20, 0), "
-        "P0 = N(mu0, 15 I_2) with mu0 = (0.5, 5) (inside S(Sigma0): several equilibria). "
-        "The paper does not state q, r, M, T; chosen: q = 1, r = 1, M = 50, T = 1, 100 steps."),
+        "P0 = N(mu0, 15 I_2) with mu0 = (0.5, 5) (inside S(Sigma0): three equilibria), N = 500. "
+        + _BINARY_NOTE),
     A=_t(np.eye(2)), B=_t(np.eye(2)), targets=((-20.0, 0.0), (20.0, 0.0)),
-    q=1.0, r=1.0, M=50.0, T=1.0, steps=100, mean=(0.5, 5.0), cov=_t(15 * np.eye(2)),
+    q=1.75, r=1.0, M=50.0, T=1.0, steps=100, mean=(0.5, 5.0), cov=_t(15 * np.eye(2)),
     n_agents=500,
 ))
 
 register(Preset(
     name="paper_binary_outside",
-    description=("As paper_binary with mu0 = (18, 5), outside S(Sigma0): a unique equilibrium."),
+    description=("As paper_binary with mu0 = (18, 5), outside S(Sigma0): a unique equilibrium, "
+                 "lambda = (0.00, 1.00) as in the paper. " + _BINARY_NOTE),
     A=_t(np.eye(2)), B=_t(np.eye(2)), targets=((-20.0, 0.0), (20.0, 0.0)),
-    q=1.0, r=1.0, M=50.0, T=1.0, steps=100, mean=(18.0, 5.0), cov=_t(15 * np.eye(2)),
+    q=1.75, r=1.0, M=50.0, T=1.0, steps=100, mean=(18.0, 5.0), cov=_t(15 * np.eye(2)),
     n_agents=500,
 ))
+
+_THREE = ("Section 6, three targets: A = [[0, 1], [0.02, -0.3]], B = [[0], [0.3]], "
+          "p = (-39.3, -10), (-27, 9.5), (0, 40), P0 = N((-10, 0), 5 I_2), N = 600. ")
 
 register(Preset(
     name="paper_three_targets",
     description=(
-        "Section 6, three targets (Figs 1-2): A = [[0, 1], [0.02, -0.3]], B = [[0], [0.3]], "
-        "p = (-39.3, -10), (-27, 9.5), (0, 40), P0 = N((-10, 0), 5 I_2), N = 600. q, r, M, T "
-        "are not stated in the paper; the values here are this project's choice."),
+        _THREE + "Figs 1-2 (known initial states / distribution only). The paper states none of q, "
+        "r, M, T; chosen (experiments/tune_presets.py, fig12 part): q = 2, r = 1, T = 1.31359, "
+        "M = 4528.4, 100 steps, fitted so that the paper's Broyden split (0.9162, 0.0258, 0.058) is "
+        "a fixed point of F_s (reproduced to 4 decimals); the exact lattice search on 600 draws "
+        "then finds splits near the paper's (564, 11, 25), sometimes two of them. p3 = (0, 40) is "
+        "reachable at all only for T below about 1.3 (the target velocity 40 is costly)."),
     A=PAPER_A, B=PAPER_B, targets=PAPER_TARGETS,
-    q=1.0, r=1.0, M=50.0, T=10.0, steps=100, mean=(-10.0, 0.0), cov=_t(5 * np.eye(2)),
+    q=2.0, r=1.0, M=4528.4, T=1.31359, steps=100, mean=(-10.0, 0.0), cov=_t(5 * np.eye(2)),
     n_agents=600,
+))
+
+register(Preset(
+    name="paper_three_targets_q",
+    description=(
+        _THREE + "Fig 3 (effect of q; the figure sweeps q over 0, 4, 6). The paper states q only; "
+        "chosen (experiments/tune_presets.py, fig3 part): r = 1.627, M = 883.6, T = 1.2, 100 steps, "
+        "so that q = 0 gives (0, 0.25, 0.75) and q = 4 gives (0, 0.16, 0.84) as in the paper (with "
+        "q = 0 the split depends on T and M/r only; among the T <= 1.2 that allow it, the largest "
+        "T brings the agents closest to the targets). q = 6 then gives (0, 0.11, 0.89), not the "
+        "paper's consensus: once q = 0 and q = 4 are matched, the q = 6 split is (0, 0.11-0.12, "
+        "0.89) for every T in [0.6, 1.2] (the split moves almost linearly in q here); consensus "
+        "at p3 needs a larger q."),
+    A=PAPER_A, B=PAPER_B, targets=PAPER_TARGETS,
+    q=4.0, r=1.627, M=883.6, T=1.2, steps=100, mean=(-10.0, 0.0), cov=_t(5 * np.eye(2)),
+    n_agents=600, extra={"figure": "3", "sweep": ("q", (0.0, 4.0, 6.0))},
+))
+
+register(Preset(
+    name="paper_three_targets_r",
+    description=(
+        _THREE + "Fig 4 (effect of r at q = 14; the figure sweeps r over 3, 30, 60). The paper "
+        "states q and r only; chosen (experiments/tune_presets.py, fig4 part, a grid over T and M "
+        "scored by the paper's qualitative claims): M = 1e5, T = 1.25, 100 steps. r = 3 gives a "
+        "near-consensus at p3 (0, 0.08, 0.92); r = 30 sends some agents to p1 (0.06, 0.24, 0.70) "
+        "and r = 60 more (0.07, 0.27, 0.66). Unlike the paper, p2 is never empty: its basin lies "
+        "between those of p1 and p3 for every T, M searched."),
+    A=PAPER_A, B=PAPER_B, targets=PAPER_TARGETS,
+    q=14.0, r=30.0, M=1.0e5, T=1.25, steps=100, mean=(-10.0, 0.0), cov=_t(5 * np.eye(2)),
+    n_agents=600, extra={"figure": "4", "sweep": ("r", (3.0, 30.0, 60.0))},
 ))
 
 register(Preset(
