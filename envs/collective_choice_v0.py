@@ -10,9 +10,13 @@ eq:sysinde). The environment simulates the project's exact discrete-time game
     x_{i,k+1} = Ad x_{i,k} + Bd u_{i,k},    k = 0 … K−1,
     J_i = Σ_k dt (q/2 |x_{i,k} − x̄_k|² + r/2 |u_{i,k}|²) + M/2 min_j |x_{i,K} − p_j|²,
 
-with x̄_k the mean of all N agents (the agent itself included). The same game is solved exactly by
+with x̄_k the mean of all N agents (the agent itself included). With an ``equilibrium.NonuniformGame``
+(paper section 5, eq:nonuniformdyna, eq:sysininitial) agent i has its own type θ_i: dynamics
+(Ad_θ, Bd_θ) and terminal weights M_θj, so the terminal cost is min_j M_{θ_i j}/2 |x_{i,K} − p_j|².
+The same game is solved exactly by
 :mod:`equilibrium`: playing ``Equilibrium.rollout``'s controls through this environment reproduces
-its states (to rounding) and each agent's summed rewards equal −``Game.cost``.
+its states (to rounding) and each agent's summed rewards equal −``Game.cost`` (``NonuniformGame.cost``
+with the agents' types).
 
 ```python
 from envs import collective_choice_v0
@@ -34,7 +38,10 @@ along any equilibrium the control is affine, u_k = G_k x_0 + H_k x̄_0 + P_k p_�
 largest magnitude over all splits λ (p_λ in the targets' convex hull), all targets p_j, and the
 initial states of the population (Empirical: the given points; Gaussian: the ellipsoid holding each
 state with probability 1 − 10⁻⁹, and the sample mean's ellipsoid) is computed exactly; b is 1.5 times
-that. ``action_bound=`` overrides it. With ``clip_actions=True`` (default) finite out-of-bounds
+that. For a NonuniformGame the fixed point is not affine in λ, so the maximum is taken over the
+equilibria ``game.fixed_points(population)`` finds (and the one given), every type and target, and the
+same regions of initial states (this solves the fixed point at construction: pass ``action_bound`` to
+skip it). ``action_bound=`` overrides it. With ``clip_actions=True`` (default) finite out-of-bounds
 actions are clipped to [−b, b] component-wise, silently and vectorized; with ``clip_actions=False``
 they are applied unchanged. Actions given as float64 arrays are used at full precision even when the
 space's dtype is float32. NaN/inf, a wrong shape, a missing or an unknown agent key raise
@@ -55,7 +62,9 @@ x̂_k the equilibrium's anticipated mean (``equilibrium=``, or the lowest-social
 | ``"paper"``     | (x_i, τ, z_i, λ)          | 2n + l + 1  | what the paper's agents know (sec. 3)  |
 | ``"full"``      | (x_i, τ, x̄_k, z_i, λ, x̂_k)| 4n + l + 1  | everything                             |
 
-States and means are unbounded (±inf); τ and λ lie in [0, 1]. ``state()`` returns the global state
+For a NonuniformGame with T > 1 types every mode appends the one-hot of the agent's type θ_i
+(T entries; the paper's agents know their own parameters). States and means are unbounded (±inf);
+τ, λ and the one-hot lie in [0, 1]. ``state()`` returns the global state
 (all N states flattened, then τ) with ``state_space``.
 
 ## Rewards
@@ -77,6 +86,9 @@ At every reset the initial states are drawn from ``population`` with the env's n
 (``Gaussian`` / ``GaussianMixture``: N i.i.d. draws, so seeded resets are reproducible bit for bit),
 or, for ``Empirical(X0)`` (``n_agents = len(X0)``), agent i starts at ``X0[i]`` at every reset.
 ``reset(options={"X0": X0})`` starts from given states (N, n); other option keys are ignored.
+NonuniformGame: the agents' types are fixed (``agent_types``, by default contiguous blocks in
+proportion to the type weights, ``proportional_types``) or, with ``agent_types="sample"``, drawn i.i.d.
+with the type weights at every reset (independent of the initial states, as in section 5).
 
 ## Episode End
 
@@ -98,12 +110,15 @@ is empty and ``step`` raises ``RuntimeError`` until ``reset``.
 collective_choice_v0.parallel_env(n_agents=None, game=None, preset=None, population=None,
                                   observation="local", dtype=np.float32, max_cycles=None,
                                   render_mode=None, equilibrium=None, clip_actions=True,
-                                  action_bound=None, record=False, render_max_agents=2000)
+                                  action_bound=None, agent_types=None, record=False,
+                                  render_max_agents=2000)
 ```
 
 * ``n_agents``: N; default the preset's ``n_agents``, or ``len(X0)`` for ``Empirical(X0)``.
-* ``game``: an ``equilibrium.Game``; or ``preset``: a name from ``equilibrium.presets`` (default
-  ``DEFAULT_PRESET``, "paper_binary"). Not both. With ``equilibrium`` alone, its game is used.
+* ``game``: an ``equilibrium.Game`` or ``equilibrium.NonuniformGame``; or ``preset``: a name from
+  ``equilibrium.presets`` (default ``DEFAULT_PRESET``, "paper_binary") or
+  ``equilibrium.presets_nonuniform`` (e.g. "scalar_preferences"). Not both. With ``equilibrium``
+  alone, its game is used.
 * ``population``: ``Gaussian``, ``GaussianMixture`` or ``Empirical``; default the equilibrium's or the
   preset's population (required with a custom ``game``).
 * ``observation``: "local", "mean", "paper" or "full" (above).
@@ -116,9 +131,9 @@ collective_choice_v0.parallel_env(n_agents=None, game=None, preset=None, populat
 * ``clip_actions``, ``action_bound``: Action Space.
 * ``record``: keep the whole trajectory in ``env.core.history`` (O(K N n) memory).
 * ``render_max_agents``: at most this many agents are drawn.
-* ``agent_types``: reserved for heterogeneous agents (paper section 5, per-agent A_i, B_i, M_ij); it
-  raises ``NotImplementedError`` until ``equilibrium.NonuniformGame`` exists (the vectorized core
-  already simulates typed populations via ``TypeTable``).
+* ``agent_types``: NonuniformGame only: None (the Empirical equilibrium's types if given, else
+  ``proportional_types(game.weights, N)``), an (N,) integer array (required for an Empirical
+  population with several types), or "sample" (redrawn at every reset). ``env.agent_types`` holds them.
 
 ``env(**kw)`` is the AEC version (``parallel_to_aec`` + ``OrderEnforcingWrapper``); ``raw_env(**kw)``
 the AEC version without wrappers. ``envs.collective_choice.save_episode(env_or_frames, path)`` writes
@@ -126,7 +141,7 @@ a GIF (no ffmpeg needed) or an MP4.
 
 ## Version History
 
-* v0: initial version.
+* v0: initial version (uniform and nonuniform games).
 """
 
 from __future__ import annotations
@@ -139,6 +154,7 @@ from .collective_choice import (
     CollectiveChoiceEnv,
     TypeTable,
     equilibrium_control_bound,
+    proportional_types,
     save_episode,
 )
 
@@ -149,6 +165,7 @@ __all__ = [
     "env",
     "equilibrium_control_bound",
     "parallel_env",
+    "proportional_types",
     "raw_env",
     "save_episode",
 ]

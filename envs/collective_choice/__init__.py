@@ -8,9 +8,9 @@
 * :mod:`.render` — matplotlib rendering and :func:`save_episode`.
 """
 
-from .bounds import control_maps, equilibrium_control_bound
+from .bounds import control_maps, equilibrium_control_bound, nonuniform_control_bound
 from .core import CollectiveChoiceCore, CoreStep, TypeTable
-from .env import CollectiveChoiceEnv
+from .env import CollectiveChoiceEnv, proportional_types
 from .observations import MODES as OBSERVATION_MODES
 from .render import save_episode
 
@@ -25,5 +25,7 @@ __all__ = [
     "VectorizedCore",
     "control_maps",
     "equilibrium_control_bound",
+    "nonuniform_control_bound",
+    "proportional_types",
     "save_episode",
 ]

@@ -31,6 +31,13 @@ The regions come from the population:
 
 The action bound is ``margin`` (1.5 by default) times the largest of these over k = 0 … K−1, per
 control component; a component whose bound is 0 (it never acts) gets 10⁻³ of the largest bound.
+
+Nonuniform games (section 5, ``nonuniform_control_bound``). The fixed point x̂ is no longer an affine
+function of (x̄_0, λ), so the bound is taken over the equilibria themselves (those found by
+``game.fixed_points`` for the population, and the one given to the env): for each equilibrium, type
+θ and target j the control u_k = −K_{j,k}^θ x_k − f_{j,k}^θ (eq:ctrinit) along the closed loop is
+affine in x_0, u_k = L_k x_0 + g_k, and its magnitude is maximized over the same regions of initial
+states as above (every type and target, whatever the agent's own basin), times ``margin``.
 """
 
 from __future__ import annotations
@@ -38,7 +45,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.stats import chi2
 
-__all__ = ["control_maps", "equilibrium_control_bound"]
+__all__ = ["control_maps", "equilibrium_control_bound", "nonuniform_control_bound"]
 
 P_OUTSIDE = 1e-9
 """Probability that one Gaussian initial state lies outside the ellipsoid used for the bound."""
@@ -93,6 +100,66 @@ def _rownorm(A: np.ndarray) -> np.ndarray:
     return np.sqrt(np.einsum("kcr,kcr->kc", A, A)) if A.shape[-1] else np.zeros(A.shape[:2])
 
 
+def _finish(bound: np.ndarray, margin: float) -> np.ndarray:
+    bound = margin * bound
+    top = float(bound.max())
+    floor = 1e-3 * top if top > 0 else 1.0
+    return np.maximum(bound, floor)
+
+
+def _affine_max(L: np.ndarray, g: np.ndarray, population) -> np.ndarray:
+    """(m,) max over k, s and the population's region of |L[k, s] x_0 + g[k, s]| (L (K, S, m, n), g (K, S, m))."""
+    from equilibrium import Empirical, Gaussian, GaussianMixture
+
+    if isinstance(population, Empirical):
+        X0 = population.X0
+        K, S, m, n = L.shape
+        out = np.zeros(m)
+        for k in range(K):  # loop over steps; (N, S m) per step
+            v = X0 @ L[k].reshape(S * m, n).T
+            hi = v.max(axis=0).reshape(S, m) + g[k]
+            lo = v.min(axis=0).reshape(S, m) + g[k]
+            out = np.maximum(out, np.maximum(np.abs(hi), np.abs(lo)).max(axis=0))
+        return out
+    if isinstance(population, Gaussian | GaussianMixture):
+        comps = population.components if isinstance(population, GaussianMixture) else (population,)
+        out = np.zeros(L.shape[2])
+        for comp in comps:  # loop over mixture components
+            F0 = _factor(comp.cov)
+            s0 = _radius(F0.shape[1]) * _rownorm(np.einsum("kscn,nr->kscr", L, F0).reshape(-1, L.shape[2],
+                                                                                        F0.shape[1]))
+            a = np.abs(np.einsum("kscn,n->ksc", L, comp.mean) + g).reshape(-1, L.shape[2])
+            out = np.maximum(out, (a + s0).max(axis=0))
+        return out
+    raise TypeError("population must be Empirical, Gaussian or GaussianMixture, got "
+                    f"{type(population).__name__}")
+
+
+def nonuniform_control_bound(game, population, equilibria, margin: float = 1.5) -> np.ndarray:
+    """(m,) bound on the equilibrium controls of a NonuniformGame over the given equilibria (module docstring)."""
+    equilibria = list(equilibria)
+    if not equilibria:
+        raise ValueError("nonuniform_control_bound needs at least one equilibrium")
+    Ad, Bd = game.Ad, game.Bd  # (T, n, n), (T, n, m)
+    T, K, l, n, m = game.n_types, game.steps, game.l, game.n, game.m
+    bound = np.zeros(m)
+    for eq in equilibria:
+        tr = eq.tracking
+        gain, ff = tr.gain, tr.feedforward  # (T, K, l, m, n), (T, K, l, m)
+        Phi = np.broadcast_to(np.eye(n), (T, l, n, n)).copy()
+        c = np.zeros((T, l, n))
+        L = np.empty((K, T * l, m, n))
+        g = np.empty((K, T * l, m))
+        for k in range(K):  # loop over steps, all types and targets at once
+            Lk = -np.einsum("tjmn,tjnp->tjmp", gain[:, k], Phi)
+            gk = -np.einsum("tjmn,tjn->tjm", gain[:, k], c) - ff[:, k]
+            L[k], g[k] = Lk.reshape(T * l, m, n), gk.reshape(T * l, m)
+            Phi = np.einsum("tnp,tjpq->tjnq", Ad, Phi) + np.einsum("tnm,tjmq->tjnq", Bd, Lk)
+            c = np.einsum("tnp,tjp->tjn", Ad, c) + np.einsum("tnm,tjm->tjn", Bd, gk)
+        bound = np.maximum(bound, _affine_max(L, g, population))
+    return _finish(bound, margin)
+
+
 def equilibrium_control_bound(game, population, n_agents: int, margin: float = 1.5) -> np.ndarray:
     """(m,) a bound b with |u_{k,c}| ≤ b_c for the equilibrium controls (module docstring)."""
     from equilibrium import Empirical, Gaussian, GaussianMixture
@@ -131,7 +198,4 @@ def equilibrium_control_bound(game, population, n_agents: int, margin: float = 1
     else:
         raise TypeError("population must be Empirical, Gaussian or GaussianMixture, got "
                         f"{type(population).__name__}")
-    bound = margin * bound
-    top = float(bound.max())
-    floor = 1e-3 * top if top > 0 else 1.0
-    return np.maximum(bound, floor)
+    return _finish(bound, margin)

@@ -69,6 +69,14 @@ class TypeTable:
         """The single type of a uniform :class:`equilibrium.Game`."""
         return cls(Ad=game.Ad[None], Bd=game.Bd[None], M=np.full((1, game.l), float(game.M)))
 
+    @classmethod
+    def from_game(cls, game) -> TypeTable:
+        """The types of a game: one for an :class:`equilibrium.Game`, ``game.Ad``/``Bd``/``M`` stacked over
+        types for an :class:`equilibrium.NonuniformGame`."""
+        if np.ndim(game.Ad) == 3:
+            return cls(Ad=game.Ad, Bd=game.Bd, M=game.M)
+        return cls.uniform(game)
+
     @property
     def n_types(self) -> int:
         return self.Ad.shape[0]
@@ -100,12 +108,13 @@ class CollectiveChoiceCore:
     """Stateful vectorized simulator of the discrete game (module docstring) for N agents.
 
     Args:
-        game: an :class:`equilibrium.Game` (provides targets, q, r, M, dt, K, Ad, Bd).
+        game: an :class:`equilibrium.Game` or :class:`equilibrium.NonuniformGame` (provides targets,
+            q, r, dt, K and the types' Ad, Bd, M).
         n_agents: N ≥ 1.
-        types: optional :class:`TypeTable` for a nonuniform population (section 5); default: the
-            single type of ``game``.
-        agent_types: (N,) integer type index of each agent, required when ``types`` has more than
-            one type.
+        types: optional :class:`TypeTable` overriding the game's types; default
+            ``TypeTable.from_game(game)`` (one type for a Game).
+        agent_types: (N,) integer type index of each agent, required when there is more than one
+            type (:meth:`set_agent_types` changes it later).
         record: keep the whole trajectory (:attr:`history`), O(K N n) memory.
         check: convert U to float64 and validate it (shape, finiteness) in :meth:`step` (one extra pass
             over U). With ``check=False`` U must already be a finite float64 (N, m) array.
@@ -124,7 +133,7 @@ class CollectiveChoiceCore:
             raise ValueError(f"n_agents must be an integer >= 1, got {n_agents!r}")
         self.game = game
         self.n_agents = int(n_agents)
-        self.types = TypeTable.uniform(game) if types is None else types
+        self.types = TypeTable.from_game(game) if types is None else types
         if not isinstance(self.types, TypeTable):
             raise TypeError(f"types must be a TypeTable, got {type(self.types).__name__}")
         n, m, l = game.n, game.m, game.l
@@ -140,29 +149,7 @@ class CollectiveChoiceCore:
         self._hr = 0.5 * float(game.r) * self.dt
         self.record = bool(record)
         self.check = bool(check)
-        T = self.types.n_types
-        if T == 1 and agent_types is None:
-            self.agent_types = None
-            self._Ad = self.types.Ad[0]
-            self._Bd = self.types.Bd[0]
-            self._rows = None
-            self._M_uniform = bool(np.all(self.types.M[0] == self.types.M[0, 0]))
-            self._M_agents = None
-        else:
-            if agent_types is None:
-                raise ValueError(f"agent_types (N,) is required with {T} types")
-            at = np.asarray(agent_types)
-            if at.shape != (self.n_agents,) or not np.issubdtype(at.dtype, np.integer):
-                raise ValueError(f"agent_types must be an integer array of shape ({self.n_agents},), "
-                                 f"got {at.dtype} array of shape {at.shape}")
-            if at.size and (at.min() < 0 or at.max() >= T):
-                raise ValueError(f"agent_types must lie in 0 … {T - 1}, got range [{at.min()}, {at.max()}]")
-            at = at.astype(np.intp)
-            at.setflags(write=False)
-            self.agent_types = at
-            self._rows = [np.flatnonzero(at == t) for t in range(T)]  # loop over types, not agents
-            self._M_uniform = False
-            self._M_agents = self.types.M[at]  # (N, l)
+        self.set_agent_types(agent_types)
         # nearest target by the expanded form: argmin_j (|p_j|² − 2 x·p_j) (|x|² does not change the argmin)
         self._m2P_T = np.ascontiguousarray(-2.0 * self.targets.T)
         self._P2 = np.einsum("ji,ji->j", self.targets, self.targets)
@@ -171,6 +158,35 @@ class CollectiveChoiceCore:
         self._mean_path = np.empty((self.steps + 1, n))
         self._X_hist: np.ndarray | None = None
         self._U_hist: np.ndarray | None = None
+
+    def set_agent_types(self, agent_types) -> None:
+        """Assign (or re-assign, e.g. at a reset) the (N,) type index of every agent.
+
+        ``None`` is allowed with a single type (the fast uniform path).
+        """
+        T = self.types.n_types
+        if T == 1 and agent_types is None:
+            self.agent_types = None
+            self._Ad = self.types.Ad[0]
+            self._Bd = self.types.Bd[0]
+            self._rows = None
+            self._M_uniform = bool(np.all(self.types.M[0] == self.types.M[0, 0]))
+            self._M_agents = None
+            return
+        if agent_types is None:
+            raise ValueError(f"agent_types (N,) is required with {T} types")
+        at = np.asarray(agent_types)
+        if at.shape != (self.n_agents,) or not np.issubdtype(at.dtype, np.integer):
+            raise ValueError(f"agent_types must be an integer array of shape ({self.n_agents},), "
+                             f"got {at.dtype} array of shape {at.shape}")
+        if at.size and (at.min() < 0 or at.max() >= T):
+            raise ValueError(f"agent_types must lie in 0 … {T - 1}, got range [{at.min()}, {at.max()}]")
+        at = at.astype(np.intp)
+        at.setflags(write=False)
+        self.agent_types = at
+        self._rows = [np.flatnonzero(at == t) for t in range(T)]  # loop over types, not agents
+        self._M_uniform = False
+        self._M_agents = self.types.M[at]  # (N, l)
 
     # ------------------------------------------------------------------ state
     @property

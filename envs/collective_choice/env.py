@@ -10,28 +10,53 @@ import numpy as np
 from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
-from equilibrium import Empirical, Equilibrium, Game, Gaussian, GaussianMixture
-from equilibrium.presets import DEFAULT_PRESET
+from equilibrium import Empirical, Equilibrium, Game, Gaussian, GaussianMixture, NonuniformGame
+from equilibrium.presets import DEFAULT_PRESET, PRESETS
 from equilibrium.presets import preset as get_preset
+from equilibrium.presets_nonuniform import NONUNIFORM_PRESETS, nonuniform_preset
 
-from .bounds import equilibrium_control_bound
+from .bounds import equilibrium_control_bound, nonuniform_control_bound
 from .core import CollectiveChoiceCore
 from .observations import MODES, NEEDS_EQUILIBRIUM, ObservationBuilder, make_space
 
-__all__ = ["CollectiveChoiceEnv"]
-
-_HETEROGENEOUS_MSG = (
-    "heterogeneous agents (paper section 5: per-agent A_i, B_i, M_ij) are not supported yet: they need "
-    "the nonuniform solver equilibrium.NonuniformGame, which is not available in this version of "
-    "`equilibrium`. The vectorized core (envs.collective_choice.CollectiveChoiceCore with a TypeTable "
-    "and agent_types) already simulates them.")
+__all__ = ["CollectiveChoiceEnv", "proportional_types"]
 
 
-def _same_game(a: Game, b: Game) -> bool:
+def _same_game(a, b) -> bool:
+    """Same game by value: dynamics, targets, weights, horizon (a Game never equals a NonuniformGame)."""
     if a is b:
         return True
-    return (all(np.array_equal(getattr(a, f), getattr(b, f)) for f in ("A", "B", "targets"))
-            and all(getattr(a, f) == getattr(b, f) for f in ("q", "r", "M", "T", "steps")))
+    if type(a) is not type(b):
+        return False
+    return (all(np.array_equal(getattr(a, f), getattr(b, f)) for f in ("A", "B", "targets", "M"))
+            and all(getattr(a, f) == getattr(b, f) for f in ("q", "r", "T", "steps")))
+
+
+def _lookup_preset(name):
+    if not isinstance(name, str):
+        raise TypeError(f"preset must be a preset name (str), got {type(name).__name__}")
+    if name in NONUNIFORM_PRESETS and name not in PRESETS:
+        return nonuniform_preset(name)
+    try:
+        return get_preset(name)
+    except ValueError:
+        raise ValueError(f"unknown preset {name!r}; known presets: {sorted(PRESETS)}, nonuniform presets "
+                         f"(section 5): {sorted(NONUNIFORM_PRESETS)}") from None
+
+
+def proportional_types(weights, n_agents: int) -> np.ndarray:
+    """(N,) type indices in contiguous blocks with counts N·w_θ rounded by largest remainders.
+
+    The default assignment of a NonuniformGame's types to the env's agents: agents 0 … c_0 − 1 are of
+    type 0, the next c_1 of type 1, …, with Σ c_θ = N and |c_θ − N w_θ| < 1.
+    """
+    w = np.asarray(weights, dtype=float)
+    raw = w * n_agents
+    counts = np.floor(raw).astype(int)
+    rest = n_agents - counts.sum()
+    order = np.argsort(-(raw - counts), kind="stable")
+    counts[order[:rest]] += 1
+    return np.repeat(np.arange(w.size), counts)
 
 
 class CollectiveChoiceEnv(ParallelEnv):
@@ -47,21 +72,19 @@ class CollectiveChoiceEnv(ParallelEnv):
         "is_parallelizable": True,
     }
 
-    def __init__(self, n_agents: int | None = None, *, game: Game | None = None, preset: str | None = None,
+    def __init__(self, n_agents: int | None = None, *, game: Game | NonuniformGame | None = None,
+                 preset: str | None = None,
                  population=None, observation: str = "local", dtype=np.float32, max_cycles: int | None = None,
                  render_mode: str | None = None, equilibrium: Equilibrium | None = None,
                  clip_actions: bool = True, action_bound=None, agent_types=None, record: bool = False,
                  render_max_agents: int = 2000):
         eq = equilibrium
         # ---------------------------------------------------------------- game
-        if agent_types is not None:
-            raise NotImplementedError(_HETEROGENEOUS_MSG)
         if game is not None and preset is not None:
             raise ValueError(f"give either game or preset, not both (got game={game!r}, preset={preset!r})")
-        if game is not None and not isinstance(game, Game):
-            if type(game).__name__.startswith("Nonuniform") or hasattr(game, "types"):
-                raise NotImplementedError(_HETEROGENEOUS_MSG)
-            raise TypeError(f"game must be an equilibrium.Game, got {type(game).__name__}")
+        if game is not None and not isinstance(game, Game | NonuniformGame):
+            raise TypeError(f"game must be an equilibrium.Game or equilibrium.NonuniformGame, got "
+                            f"{type(game).__name__}")
         if eq is not None and not isinstance(eq, Equilibrium):
             raise TypeError(f"equilibrium must be an equilibrium.Equilibrium, got {type(eq).__name__}")
         pre = None
@@ -69,15 +92,12 @@ class CollectiveChoiceEnv(ParallelEnv):
             if eq is not None and preset is None:
                 game = eq.game
             else:
-                if preset is not None and not isinstance(preset, str):
-                    raise TypeError(f"preset must be a preset name (str), got {type(preset).__name__}")
-                pre = get_preset(DEFAULT_PRESET if preset is None else preset)
+                pre = _lookup_preset(DEFAULT_PRESET if preset is None else preset)
                 game = pre.game()
-        if not isinstance(game, Game):
-            raise NotImplementedError(_HETEROGENEOUS_MSG)
         if eq is not None and not _same_game(eq.game, game):
             raise ValueError("equilibrium was computed for a different game than the one given "
                              "(compare A, B, targets, q, r, M, T, steps)")
+        nonuniform = isinstance(game, NonuniformGame)
         # ---------------------------------------------------------------- population
         if population is None:
             if eq is not None:
@@ -107,6 +127,37 @@ class CollectiveChoiceEnv(ParallelEnv):
                                  "is Empirical")
             n_agents = pre.n_agents
         n_agents = int(n_agents)
+        # ---------------------------------------------------------------- agent types (section 5)
+        self._sample_types = False
+        if not nonuniform:
+            if agent_types is not None:
+                raise ValueError("agent_types needs an equilibrium.NonuniformGame (per-type A, B, M of section 5); "
+                                 f"the game is a uniform {type(game).__name__}")
+            types = None
+        elif isinstance(agent_types, str):
+            if agent_types != "sample":
+                raise ValueError(f"agent_types must be None, an (N,) integer array or 'sample', got {agent_types!r}")
+            if isinstance(population, Empirical):
+                raise ValueError("agent_types='sample' redraws the types at every reset, which an Empirical "
+                                 "population (fixed agents) does not allow; give its (N,) agent_types")
+            self._sample_types = True
+            types = proportional_types(game.weights, n_agents)  # replaced at every reset
+        elif agent_types is None:
+            eq_types = getattr(eq, "agent_types", None)
+            if eq_types is not None and eq_types.size == n_agents:
+                types = np.asarray(eq_types)
+            elif game.n_types == 1:
+                types = np.zeros(n_agents, dtype=int)
+            elif isinstance(population, Empirical):
+                raise ValueError(f"agent_types (N,) is required for an Empirical population of a game with "
+                                 f"{game.n_types} types")
+            else:
+                types = proportional_types(game.weights, n_agents)
+        else:
+            types = game.check_agent_types(agent_types, n_agents)
+            eq_types = getattr(eq, "agent_types", None)
+            if eq_types is not None and not np.array_equal(eq_types, types):
+                raise ValueError("agent_types differ from those of the (Empirical) equilibrium given")
         # ---------------------------------------------------------------- options
         if observation not in MODES:
             raise ValueError(f"observation must be one of {MODES}, got {observation!r}")
@@ -123,8 +174,11 @@ class CollectiveChoiceEnv(ParallelEnv):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}, "
                              f"got {render_mode!r}")
+        fp_types = types if isinstance(population, Empirical) else None
+        found = None
         if eq is None and observation in NEEDS_EQUILIBRIUM:
-            eq = game.fixed_points(population)[0]
+            found = game.fixed_points(population, fp_types) if nonuniform else game.fixed_points(population)
+            eq = found[0]
         self.game = game
         self.population = population
         self.equilibrium = eq
@@ -136,7 +190,12 @@ class CollectiveChoiceEnv(ParallelEnv):
         self.render_max_agents = int(render_max_agents)
         # ---------------------------------------------------------------- spaces
         if action_bound is None:
-            bound = equilibrium_control_bound(game, population, n_agents)
+            if nonuniform:
+                if found is None:
+                    found = game.fixed_points(population, fp_types, allow_empty=eq is not None)
+                bound = nonuniform_control_bound(game, population, list(found) + ([eq] if eq is not None else []))
+            else:
+                bound = equilibrium_control_bound(game, population, n_agents)
         else:
             bound = np.broadcast_to(np.asarray(action_bound, dtype=np.float64), (game.m,)).copy()
             if not np.all(np.isfinite(bound)) or np.any(bound <= 0):
@@ -154,10 +213,13 @@ class CollectiveChoiceEnv(ParallelEnv):
         self._act_spaces: dict[str, spaces.Box] = {}
         self.agents: list[str] = []
         # ---------------------------------------------------------------- simulation
-        self.core = CollectiveChoiceCore(game, n_agents, record=record, check=False)
+        self.nonuniform = nonuniform
+        self.core = CollectiveChoiceCore(game, n_agents, agent_types=types, record=record, check=False)
+        n_onehot = game.n_types if nonuniform and game.n_types > 1 else 0
         self._obs = ObservationBuilder(observation, game.n, game.l, game.steps, dtype,
                                        split=None if eq is None else eq.split,
-                                       anticipated=None if eq is None else eq.mean_path)
+                                       anticipated=None if eq is None else eq.mean_path, n_types=n_onehot)
+        self._obs.set_types(self.core.agent_types)
         self._rng: np.random.Generator | None = None
         self._choice: np.ndarray | None = None
         self._choice_list: list[int] | None = None
@@ -179,7 +241,7 @@ class CollectiveChoiceEnv(ParallelEnv):
             return self._obs_spaces[agent]
         except KeyError:
             self._check_agent(agent)
-            sp = make_space(self.observation_mode, self.game.n, self.game.l, self.dtype)
+            sp = make_space(self.observation_mode, self.game.n, self.game.l, self.dtype, self._obs.n_types)
             self._obs_spaces[agent] = sp
             return sp
 
@@ -232,12 +294,20 @@ class CollectiveChoiceEnv(ParallelEnv):
             X0 = self.population.X0
         else:
             X0 = self.population.sample(N, self._rng)
+        if self._sample_types:
+            self.core.set_agent_types(self._rng.choice(self.game.n_types, size=N, p=self.game.weights))
+            self._obs.set_types(self.core.agent_types)
         X = self.core.reset(X0)
         self._obs.reset(X)
         self._end = min(int(self.max_cycles), self.game.steps)
         self.agents = self.possible_agents[:]
         self._all_false = dict.fromkeys(self.agents, False)
-        self._choice = None if self.equilibrium is None else self.equilibrium.choice(X)
+        if self.equilibrium is None:
+            self._choice = None
+        elif self.nonuniform:
+            self._choice = self.equilibrium.choice(X, self.core.agent_types)
+        else:
+            self._choice = self.equilibrium.choice(X)
         self._choice_list = None if self._choice is None else self._choice.tolist()
         obs = self._obs.build(X, 0, self.core.mean)
         observations = dict(zip(self.agents, obs, strict=True))
@@ -332,12 +402,19 @@ class CollectiveChoiceEnv(ParallelEnv):
         """(N, n) the current states x_k (float64, read-only)."""
         return self.core.X
 
+    @property
+    def agent_types(self) -> np.ndarray | None:
+        """(N,) the agents' type indices (NonuniformGame), None for a uniform game."""
+        return self.core.agent_types if self.nonuniform else None
+
     def equilibrium_controls(self) -> np.ndarray:
         """(N, m) the equilibrium feedback u_k = −K_k x_k − k_k^j at the current states (eq:ctr)."""
         if self.equilibrium is None:
             raise RuntimeError("no equilibrium: pass equilibrium=... to the constructor")
         if not self.agents:
             raise RuntimeError("no live agents: call reset() first (or the episode has ended)")
+        if self.nonuniform:
+            return self.equilibrium.control(self.core.k, self.core.X, self._choice, self.core.agent_types)
         return self.equilibrium.control(self.core.k, self.core.X, self._choice)
 
     def equilibrium_actions(self) -> dict:

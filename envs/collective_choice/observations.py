@@ -16,6 +16,10 @@ z_i = (N x̄_0 − x_{i,0}) / (N − 1) the mean of the *others'* initial states
 
 "paper" is the information the paper's agents have (section 3: own state and the others' initial
 states, summarized by their mean, and the fixed point λ that determines x̂ = R1 x̄_0 + R2 p_λ).
+
+For a :class:`~equilibrium.NonuniformGame` with T > 1 types, every mode appends the one-hot
+encoding of the agent's type θ_i (T entries): the paper's agents know their own parameters θ_i
+(section 5), and a shared policy needs them.
 """
 
 from __future__ import annotations
@@ -27,24 +31,27 @@ MODES = ("local", "mean", "paper", "full")
 NEEDS_EQUILIBRIUM = ("paper", "full")
 
 
-def observation_size(mode: str, n: int, l: int) -> int:
-    return {"local": n + 1, "mean": 2 * n + 1, "paper": 2 * n + l + 1, "full": 4 * n + l + 1}[mode]
+def observation_size(mode: str, n: int, l: int, n_types: int = 0) -> int:
+    """Length of the observation vector; ``n_types`` one-hot entries are appended (0: none)."""
+    return {"local": n + 1, "mean": 2 * n + 1, "paper": 2 * n + l + 1, "full": 4 * n + l + 1}[mode] + n_types
 
 
-def observation_bounds(mode: str, n: int, l: int) -> tuple[np.ndarray, np.ndarray]:
-    """(low, high) float64 arrays: ±inf for states and means, [0, 1] for τ and λ."""
-    size = observation_size(mode, n, l)
+def observation_bounds(mode: str, n: int, l: int, n_types: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """(low, high) float64 arrays: ±inf for states and means, [0, 1] for τ, λ and the type one-hot."""
+    size = observation_size(mode, n, l, n_types)
     low = np.full(size, -np.inf)
     high = np.full(size, np.inf)
     low[n], high[n] = 0.0, 1.0  # τ
     if mode in ("paper", "full"):
         s = 2 * n + 1 if mode == "paper" else 3 * n + 1
         low[s:s + l], high[s:s + l] = 0.0, 1.0  # λ
+    if n_types:
+        low[size - n_types:], high[size - n_types:] = 0.0, 1.0
     return low, high
 
 
-def make_space(mode: str, n: int, l: int, dtype) -> spaces.Box:
-    low, high = observation_bounds(mode, n, l)
+def make_space(mode: str, n: int, l: int, dtype, n_types: int = 0) -> spaces.Box:
+    low, high = observation_bounds(mode, n, l, n_types)
     return spaces.Box(low=low.astype(dtype), high=high.astype(dtype), dtype=dtype)
 
 
@@ -58,17 +65,27 @@ class ObservationBuilder:
         dtype: numpy dtype of the observations.
         split: (l,) λ (modes "paper" and "full").
         anticipated: (K+1, n) x̂ (mode "full").
+        n_types: number of types whose one-hot is appended (0: none).
     """
 
-    def __init__(self, mode: str, n: int, l: int, steps: int, dtype, split=None, anticipated=None):
+    def __init__(self, mode: str, n: int, l: int, steps: int, dtype, split=None, anticipated=None,
+                 n_types: int = 0):
         if mode not in MODES:
             raise ValueError(f"observation must be one of {MODES}, got {mode!r}")
         self.mode, self.n, self.l, self.steps = mode, n, l, steps
+        self.n_types = int(n_types)
         self.dtype = np.dtype(dtype)
-        self.size = observation_size(mode, n, l)
+        self.size = observation_size(mode, n, l, self.n_types)
+        self._base = self.size - self.n_types
+        self._onehot: np.ndarray | None = None
         self.split = None if split is None else np.asarray(split, dtype=np.float64)
         self.anticipated = None if anticipated is None else np.asarray(anticipated, dtype=np.float64)
         self._others0: np.ndarray | None = None
+
+    def set_types(self, agent_types: np.ndarray | None) -> None:
+        """Store the (N, T) one-hot of the agents' types (ignored when no one-hot is appended)."""
+        if self.n_types:
+            self._onehot = np.eye(self.n_types, dtype=self.dtype)[agent_types]
 
     def reset(self, X0: np.ndarray) -> None:
         """Store z_i, the mean of the others' initial states (modes "paper" and "full")."""
@@ -83,18 +100,17 @@ class ObservationBuilder:
         obs[:, :n] = X
         obs[:, n] = k / self.steps
         mode = self.mode
-        if mode == "local":
-            return obs
         if mode == "mean":
-            obs[:, n + 1:] = mean
-            return obs
-        if mode == "paper":
+            obs[:, n + 1:2 * n + 1] = mean
+        elif mode == "paper":
             obs[:, n + 1:2 * n + 1] = self._others0
-            obs[:, 2 * n + 1:] = self.split
-            return obs
-        s = n + 1
-        obs[:, s:s + n] = mean
-        obs[:, s + n:s + 2 * n] = self._others0
-        obs[:, s + 2 * n:s + 2 * n + self.l] = self.split
-        obs[:, s + 2 * n + self.l:] = self.anticipated[k]
+            obs[:, 2 * n + 1:2 * n + 1 + self.l] = self.split
+        elif mode == "full":
+            s = n + 1
+            obs[:, s:s + n] = mean
+            obs[:, s + n:s + 2 * n] = self._others0
+            obs[:, s + 2 * n:s + 2 * n + self.l] = self.split
+            obs[:, s + 2 * n + self.l:self._base] = self.anticipated[k]
+        if self.n_types:
+            obs[:, self._base:] = self._onehot
         return obs

@@ -344,7 +344,7 @@ def test_aec_nan_action_raises():
 
 
 @pytest.mark.parametrize("kwargs, exc, match", [
-    (dict(preset="nope"), ValueError, "unknown preset"),
+    (dict(preset="nope"), ValueError, "unknown preset.*nonuniform presets"),
     (dict(preset=3), TypeError, "preset"),
     (dict(game=preset("paper_binary").game(), preset="paper_binary"), ValueError, "either game or preset"),
     (dict(game="paper_binary"), TypeError, "game must be an equilibrium.Game"),
@@ -365,7 +365,7 @@ def test_aec_nan_action_raises():
     (dict(action_bound=-1.0), ValueError, "action_bound"),
     (dict(action_bound=[1.0, np.inf]), ValueError, "action_bound"),
     (dict(equilibrium="eq"), TypeError, "equilibrium must be"),
-    (dict(agent_types=np.zeros(5, int)), NotImplementedError, "heterogeneous"),
+    (dict(agent_types=np.zeros(5, int)), ValueError, "agent_types needs an equilibrium.NonuniformGame"),
 ])
 def test_constructor_errors(kwargs, exc, match):
     with pytest.raises(exc, match=match):
@@ -384,9 +384,9 @@ def test_equilibrium_of_another_game_rejected():
     assert env.equilibrium is eq
 
 
-def test_nonuniform_game_rejected_with_clear_message():
-    class NonuniformGame:  # stands in for equilibrium.NonuniformGame until it exists
+def test_unknown_game_type_rejected():
+    class NonuniformLookalike:
         types = ()
 
-    with pytest.raises(NotImplementedError, match="section 5"):
-        cc.parallel_env(game=NonuniformGame(), population=Gaussian([0.0, 0.0], np.eye(2)), n_agents=3)
+    with pytest.raises(TypeError, match=r"Game or equilibrium.NonuniformGame"):
+        cc.parallel_env(game=NonuniformLookalike(), population=Gaussian([0.0, 0.0], np.eye(2)), n_agents=3)
