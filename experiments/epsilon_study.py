@@ -832,7 +832,10 @@ def write_outputs(
     md += [
         "ε_i = J_i(equilibrium) − min over agent i's controls of J_i (others unchanged), exact. "
         "`eps_*`: realized (ex post) ε over the N agents; `interim_eps_*` (distribution setting): "
-        "the agent knows only its own initial state and P0. Mean over seeds with 95% t-intervals.",
+        "the agent knows only its own initial state and P0. Mean over seeds with 95% t-intervals; "
+        "`*_gmean`: geometric mean over seeds (the scale of the log-log fits and of the plot). "
+        "RL rows with a single seed carry that run's interval over its paired evaluation episodes. "
+        "`recovery_share` = rl_gain / exact_gain on the same evaluation episodes.",
         "",
     ]
     for title, key in (("Exact ε", "exact"), ("RL deviators", "rl"), ("Log-log slopes", "slopes")):
