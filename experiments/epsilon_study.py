@@ -887,7 +887,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def main(args: argparse.Namespace) -> int:
     """``collective-choice epsilon``: run the study's sweep, analyze, write and print the summary."""
     from experiments.cli import sweep_options
-    from experiments.sweep import run_sweep
+    from experiments.sweep import SweepDirError, SweepLockedError, run_sweep
 
     study: EpsilonStudyConfig = args.study
     check_methods(study.methods)
@@ -897,7 +897,11 @@ def main(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     options = sweep_options(args)
     options["summary"] = False
-    result = run_sweep(tasks, epsilon_task, study.out, **options)
+    try:
+        result = run_sweep(tasks, epsilon_task, study.out, **options)
+    except (SweepDirError, SweepLockedError) as exc:
+        print(f"collective-choice epsilon: error: {exc}", file=sys.stderr)
+        return 2
     analysis = analyze(result.rows, fit_min_n=study.fit_min_n)
     paths = write_outputs(analysis, study.out, study, plots=not getattr(args, "no_plots", False))
     elapsed = time.perf_counter() - t0

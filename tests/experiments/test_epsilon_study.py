@@ -316,6 +316,10 @@ def test_epsilon_command_end_to_end_and_resume(tmp_path, capsys):
     assert cli.main([*argv, "--resume"]) == 0
     assert f"ran 0, skipped {16 + rl}" in capsys.readouterr().out
     assert (out / "results.csv").read_text() == before
+    # rerunning into a finished study without --resume / --overwrite: a clear error, no traceback
+    assert cli.main(argv) == 2
+    err = capsys.readouterr().err
+    assert "--resume" in err and "Traceback" not in err
 
 
 def test_analyze_fits_only_exact_rows_above_fit_min_n():
