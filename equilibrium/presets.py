@@ -155,8 +155,11 @@ register(Preset(
         "states q and r only; chosen (experiments/tune_presets.py, fig4 part, a grid over T and M "
         "scored by the paper's qualitative claims): M = 1e5, T = 1.25, 100 steps. r = 3 gives a "
         "near-consensus at p3 (0, 0.08, 0.92); r = 30 sends some agents to p1 (0.06, 0.24, 0.70) "
-        "and r = 60 more (0.07, 0.27, 0.66). Unlike the paper, p2 is never empty: its basin lies "
-        "between those of p1 and p3 for every T, M searched."),
+        "and r = 60 more (0.07, 0.27, 0.66). The paper's full consensus at r = 3 and empty p2 "
+        "at r = 30 are not reached: over the 77 (T, M) searched (T in [1.2, 1.3], M in [1e3, "
+        "1e6]; p3 is out of reach for larger T), every game with >= 1% at p1 for r = 30 has at "
+        "most 96% at p3 for r = 3 and at least 4.7% at p2 for r = 30, and those with >= 98% at "
+        "p3 for r = 3 send at most 0.1% to p1 for r = 30."),
     A=PAPER_A, B=PAPER_B, targets=PAPER_TARGETS,
     q=14.0, r=30.0, M=1.0e5, T=1.25, steps=100, mean=(-10.0, 0.0), cov=_t(5 * np.eye(2)),
     n_agents=600, extra={"figure": "4", "sweep": ("r", (3.0, 30.0, 60.0))},

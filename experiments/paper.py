@@ -358,14 +358,14 @@ def _effect_of_r(out: Path, opt: PaperOptions, X0: np.ndarray) -> dict:
     cmp = [
         Comparison("Fig 4", "r = 3: consensus at p3", "consensus", _fmt(s3, 3),
                    MATCHED if s3[2] >= 0.995 else PARTLY if s3[2] >= 0.9 else NOT_MATCHED,
-                   "near-consensus: no (T, M) searched gives full consensus at p3 for r = 3 "
-                   "together with agents at p1 for r = 30 (tune_presets fig4)"),
+                   "near-consensus: in the (T, M) search (tune_presets fig4), games with >= 1% "
+                   "at p1 for r = 30 keep at most 96% at p3 for r = 3"),
         Comparison("Fig 4", "r = 30: some agents go to p1", "yes", f"p1 share {s30[0]:.3f}",
                    MATCHED if s30[0] > 0.005 and s30[0] > s3[0] else NOT_MATCHED),
         Comparison("Fig 4", "r = 30: nobody at p2 yet (implied)", "p2 empty", f"p2 share {s30[1]:.3f}",
                    MATCHED if s30[1] <= 0.005 else NOT_MATCHED,
-                   "p2's basin lies between those of p1 and p3 for every T, M searched: agents "
-                   "leaving p3 reach p2 too"),
+                   "in the (T, M) search (tune_presets fig4), games with >= 1% at p1 for r = 30 "
+                   "have >= 4.7% at p2"),
         Comparison("Fig 4", "r = 60: a third group goes to p2", "yes",
                    f"p2 share {s60[1]:.3f} (r = 30: {s30[1]:.3f}); p1 {s60[0]:.3f}",
                    MATCHED if s60[1] > 0.005 and s30[1] <= 0.005 else
@@ -509,7 +509,11 @@ def _write_report(out: Path, sections: list[dict], opt: PaperOptions, seconds: f
         "| figure | quantity | paper | here | status |",
         "|---|---|---|---|---|",
     ]
-    lines += [f"| {c.figure} | {c.quantity} | {c.paper} | {c.here} | **{c.status}** |" for c in comps]
+    def cell(text: str) -> str:
+        return text.replace("|", "\\|")
+
+    lines += [f"| {c.figure} | {cell(c.quantity)} | {cell(c.paper)} | {cell(c.here)} | **{c.status}** |"
+              for c in comps]
     for s in sections:
         lines += ["", f"## {s['title']}", "",
                   f"Preset `{s['preset'].name}`: {s['params']}.", "",

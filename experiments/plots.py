@@ -132,7 +132,7 @@ def plot_trajectories(ax, X: np.ndarray, choice: np.ndarray, targets: np.ndarray
                        linewidths=0, zorder=2)
         ax.scatter(targets[k, i], targets[k, j], s=170, marker="*", color=target_color(k),
                    edgecolors="black", linewidths=0.8, zorder=5,
-                   label=f"{names[k]}: {int(np.sum(sel))} agents")
+                   label=f"{names[k]}: {int(np.sum(sel))} agent{'' if int(np.sum(sel)) == 1 else 's'}")
         ax.annotate(names[k], (targets[k, i], targets[k, j]), xytext=(6, 6),
                     textcoords="offset points", fontsize=9, fontweight="bold", zorder=6)
     if highlight is not None and np.any(highlight):

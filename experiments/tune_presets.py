@@ -231,6 +231,15 @@ def main(argv: Sequence[str] | None = None) -> int:
         for d in rows[:8]:
             print(f"  T={d['T']:.2f} M={d['M']:.0f} loss={d['loss']:.3f}  "
                   + " | ".join(_fmt(s) for s in d["splits"]))
+        p1 = [d for d in rows if d["splits"][1][0] >= 0.01]
+        full = [d for d in rows if d["splits"][0][2] >= 0.98]
+        if p1:
+            print(f"  over the {len(rows)} games: with >= 1% at p1 for r = 30, p3 gets at most "
+                  f"{max(d['splits'][0][2] for d in p1):.3f} for r = 3 and p2 at least "
+                  f"{min(d['splits'][1][1] for d in p1):.3f} for r = 30")
+        if full:
+            print(f"  the {len(full)} games with >= 98% at p3 for r = 3 send at most "
+                  f"{max(d['splits'][1][0] for d in full):.4f} to p1 for r = 30")
     return 0
 
 
