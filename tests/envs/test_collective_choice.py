@@ -360,7 +360,7 @@ def test_aec_nan_action_raises():
     (dict(observation="global"), ValueError, "observation must be one of"),
     (dict(dtype=np.int32), ValueError, "dtype"),
     (dict(max_cycles=0), ValueError, "max_cycles"),
-    (dict(max_cycles=101), ValueError, "exceeds the game's horizon"),
+    (dict(max_cycles=preset(DEFAULT_PRESET).steps + 1), ValueError, "exceeds the game's horizon"),
     (dict(render_mode="ansi"), ValueError, "render_mode"),
     (dict(action_bound=-1.0), ValueError, "action_bound"),
     (dict(action_bound=[1.0, np.inf]), ValueError, "action_bound"),
