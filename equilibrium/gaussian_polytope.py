@@ -19,9 +19,10 @@ Methods, chosen from the rank r of A (rows normalized to unit length) and the nu
   edges (b_i ≥ 0) with sign −:  P(S) = 1{0 ∈ S} − Σ_i sign(b_i) E_i.
 * r = 3, m = 3: the trivariate normal CDF as a one-dimensional integral of bivariate CDFs,
   Φ₃(b; R) = ∫_{−∞}^{b_c} φ(t) Φ₂((b_a − r_ca t)/s_a, (b_b − r_cb t)/s_b; ρ_ab·c) dt, conditioning on
-  the coordinate c that keeps s_a, s_b = √(1 − r²) largest; composite 12-point Gauss–Legendre on
-  [−10, b_c] with panels no wider than the integrand's scale (deterministic, error ≲ 1e-15);
-  adaptive ``quad_vec`` when the rows are so close to coplanar that this needs > 1000 panels.
+  the coordinate c whose integrand has the widest narrow feature; composite 12-point
+  Gauss–Legendre on [−10, b_c] with 20 uniform panels plus break points around each narrow feature
+  (the steps of the two arguments, the near-kink of Φ₂ when ρ_ab·c ≈ ±1) placed per b
+  (deterministic, vectorized, error ≲ 1e-14 even for nearly coplanar rows).
 * r ≥ 4, m = r: Genz's algorithm (``scipy.stats.multivariate_normal.cdf``) with abseps 1e-10
   (a randomized quasi-Monte Carlo method, seeded for reproducibility; error below ~1e-8).
 * r ≥ 3, m > r: randomized quasi-Monte Carlo (scrambled Sobol, 2^18 points); the standard error
@@ -35,7 +36,7 @@ polytope probability, of one rank less.
 from __future__ import annotations
 
 import numpy as np
-from scipy import integrate, special, stats
+from scipy import special, stats
 
 _SQRT_2PI = np.sqrt(2.0 * np.pi)
 
@@ -45,13 +46,17 @@ def _phi(x):
 
 
 def bivariate_normal_cdf(h, k, rho: float) -> np.ndarray:
-    """Φ₂(h, k; ρ) = P(X ≤ h, Y ≤ k) for standard normals of correlation ρ, |ρ| < 1.
+    """Φ₂(h, k; ρ) = P(X ≤ h, Y ≤ k) for standard normals of correlation ρ, |ρ| ≤ 1.
 
     Owen (1956): Φ₂ = ½Φ(h) + ½Φ(k) − T(h, a_h) − T(k, a_k) − β with
     a_h = (k − ρh)/(h√(1−ρ²)), a_k = (h − ρk)/(k√(1−ρ²)), β = ½ if hk < 0 or (hk = 0 and
     h + k < 0), else 0; T(0, ±∞) is the limit ±¼ used when h or k is 0.
     """
     h, k = np.broadcast_arrays(np.asarray(h, dtype=float), np.asarray(k, dtype=float))
+    if abs(rho) >= 1.0:  # the limits: Φ(min(h, k)) for ρ = 1, (Φ(h) + Φ(k) − 1)₊ for ρ = −1
+        if rho > 0:
+            return special.ndtr(np.minimum(h, k))
+        return np.clip(special.ndtr(h) - special.ndtr(-k), 0.0, 1.0)
     s = np.sqrt(1.0 - rho * rho)
     out = np.empty(h.shape)
     fin = np.isfinite(h) & np.isfinite(k)
@@ -134,16 +139,17 @@ def polygon_prob(U2: np.ndarray, bn: np.ndarray, par_tol: float = 1e-12) -> np.n
 
 _GL_NODES, _GL_WEIGHTS = np.polynomial.legendre.leggauss(12)
 _TRI_LIMIT = 10.0
-_TRI_MAX_PANELS = 1000
+_TRI_LADDER = 0.5 * np.arange(-16, 17)  # break points at ±8 feature widths, every half width
 
 
 def _trivariate_setup(R: np.ndarray) -> dict:
-    """Conditioning order and quadrature nodes for Φ₃(·; R) (module docstring).
+    """Conditioning order and the integrand's narrow features for Φ₃(·; R) (module docstring).
 
-    The integrand varies on the t-scales s_a/|r_ca|, s_b/|r_cb| and, when the conditional
-    correlation ρ is close to ±1, √(1−ρ²)/|r_ca/s_a ∓ r_cb/s_b| (the smoothed kink of
-    Φ₂(·, ·; ±1)); the conditioning coordinate with the largest smallest scale is used and the
-    panels are no wider than that scale.
+    In t the integrand φ(t) Φ₂(x(t), y(t); ρ), x = (b_a − r_ca t)/s_a, y = (b_b − r_cb t)/s_b, has
+    three possible narrow features: the steps of x and y (at b_a/r_ca, b_b/r_cb, widths
+    s_a/|r_ca|, s_b/|r_cb|) and, for ρ near ±1, the smoothed kink of Φ₂(·, ·; ±1) where x = ±y
+    (width √(1−ρ²)/|r_ca/s_a ∓ r_cb/s_b|). The conditioning coordinate with the widest narrowest
+    feature is used; features narrower than 1 get break points of their own.
     """
     tiny = 1e-300
     best = None
@@ -152,44 +158,44 @@ def _trivariate_setup(R: np.ndarray) -> dict:
         ra, rb = float(R[c, a]), float(R[c, b])
         sa, sb = np.sqrt(max(1.0 - ra * ra, tiny)), np.sqrt(max(1.0 - rb * rb, tiny))
         rho = float(np.clip((R[a, b] - ra * rb) / (sa * sb), -1.0, 1.0))
-        kink = abs(ra / sa - np.sign(rho) * rb / sb)
-        scale = min(1.0, sa / max(abs(ra), tiny), sb / max(abs(rb), tiny),
-                    np.sqrt(max(1.0 - rho * rho, 0.0)) / max(kink, tiny))
-        if best is None or scale > best[0]:
-            best = (scale, (c, a, b), (ra, rb), (sa, sb), rho)
-    scale, order, r, sd, rho = best
-    panels = int(min(_TRI_MAX_PANELS, np.ceil(2 * _TRI_LIMIT / max(scale, tiny))))
-    edges = np.linspace(0.0, 1.0, panels + 1)
-    mid, half = 0.5 * (edges[:-1] + edges[1:]), 0.5 * np.diff(edges)
-    x = (mid[:, None] + half[:, None] * _GL_NODES).ravel()
-    w = (half[:, None] * _GL_WEIGHTS).ravel()
-    adaptive = 2 * _TRI_LIMIT / max(scale, tiny) > _TRI_MAX_PANELS
-    return dict(order=order, r=r, s=sd, rho=rho, x=x, w=w, adaptive=adaptive)
+        sig = 1.0 if rho >= 0 else -1.0
+        kink = ra / sa - sig * rb / sb
+        widths = (sa / max(abs(ra), tiny), sb / max(abs(rb), tiny),
+                  np.sqrt(max(1.0 - rho * rho, 0.0)) / max(abs(kink), tiny))
+        if best is None or min(widths) > min(best[0]):
+            best = (widths, (c, a, b), (ra, rb), (sa, sb), rho, sig, kink)
+    widths, order, r, sd, rho, sig, kink = best
+    return dict(order=order, r=r, s=sd, rho=rho, sig=sig, kink=kink, widths=widths)
 
 
 def _trivariate(setup: dict, bn: np.ndarray) -> np.ndarray:
-    """Φ₃(b; R) for ``bn`` (B, 3) by the quadrature prepared in :func:`_trivariate_setup`."""
+    """Φ₃(b; R) for ``bn`` (B, 3): composite Gauss–Legendre on [−10, b_c] with 20 uniform panels
+    plus, per narrow feature, break points every half width over ±8 widths (vectorized over B)."""
     c, a, b = setup["order"]
     (ra, rb), (sa, sb), rho = setup["r"], setup["s"], setup["rho"]
-    x, w = setup["x"], setup["w"]
     lo = -_TRI_LIMIT
-    if setup["adaptive"]:  # nearly coplanar rows: features too narrow for fixed panels
-        width = np.clip(bn[:, c], lo, _TRI_LIMIT) - lo
-
-        def f(u):
-            t = lo + width * u
-            return width * _phi(t) * bivariate_normal_cdf((bn[:, a] - ra * t) / sa, (bn[:, b] - rb * t) / sb, rho)
-
-        val, _ = integrate.quad_vec(f, 0.0, 1.0, epsabs=1e-14, epsrel=1e-13, norm="max", limit=2000)
-        return np.clip(val, 0.0, 1.0)
     out = np.empty(bn.shape[0])
-    step = max(1, 2_000_000 // x.size)
+    narrow = [k for k, w in enumerate(setup["widths"]) if w < 1.0]
+    n_break = 21 + len(narrow) * _TRI_LADDER.size
+    step = max(1, 1_000_000 // (n_break * _GL_NODES.size))
     for s0 in range(0, bn.shape[0], step):
         blk = bn[s0:s0 + step]
-        width = np.clip(blk[:, c], lo, _TRI_LIMIT) - lo
-        t = lo + width[:, None] * x[None, :]
+        hi = np.clip(blk[:, c], lo, _TRI_LIMIT)
+        brk = [lo + (hi - lo)[:, None] * np.linspace(0.0, 1.0, 21)[None, :]]
+        for k in narrow:
+            if k == 0:
+                center = blk[:, a] / ra
+            elif k == 1:
+                center = blk[:, b] / rb
+            else:
+                center = (blk[:, a] / sa - setup["sig"] * blk[:, b] / sb) / setup["kink"]
+            brk.append(center[:, None] + setup["widths"][k] * _TRI_LADDER[None, :])
+        brk = np.sort(np.clip(np.concatenate(brk, axis=1), lo, hi[:, None]), axis=1)
+        mid, half = 0.5 * (brk[:, 1:] + brk[:, :-1]), 0.5 * (brk[:, 1:] - brk[:, :-1])
+        t = (mid[:, :, None] + half[:, :, None] * _GL_NODES).reshape(len(blk), -1)
+        w = (half[:, :, None] * _GL_WEIGHTS).reshape(len(blk), -1)
         f2 = bivariate_normal_cdf((blk[:, [a]] - ra * t) / sa, (blk[:, [b]] - rb * t) / sb, rho)
-        out[s0:s0 + step] = width * ((_phi(t) * f2) @ w)
+        out[s0:s0 + step] = np.sum(w * _phi(t) * f2, axis=1)
     return np.clip(out, 0.0, 1.0)
 
 
