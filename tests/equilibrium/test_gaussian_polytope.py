@@ -105,6 +105,13 @@ def test_bivariate_infinite_arguments(rho):
     assert bivariate_normal_cdf(-np.inf, np.inf, rho) == 0.0
 
 
+def test_bivariate_rho_exactly_plus_minus_one():
+    for h, k in [(0.3, 0.5), (1.0, -1.0), (-0.4, -0.2)]:
+        assert bivariate_normal_cdf(h, k, 1.0) == pytest.approx(special.ndtr(min(h, k)), abs=1e-15)
+        lim = max(0.0, special.ndtr(h) + special.ndtr(k) - 1)
+        assert bivariate_normal_cdf(h, k, -1.0) == pytest.approx(lim, abs=1e-15)
+
+
 @pytest.mark.parametrize("eps", [1e-4, 1e-7, 1e-10])
 @pytest.mark.parametrize("sign", [1.0, -1.0])
 def test_bivariate_rho_near_one(eps, sign):
@@ -214,11 +221,13 @@ def test_cells_of_a_partition_sum_to_one(d):
     for a quadrature over one plane coordinate.
     """
     rng = np.random.default_rng(d)
-    for trial in range(120 if d == 2 else 16):
+    for trial in range(120 if d == 2 else 30):
         l = int(rng.integers(3, 6)) if d == 2 else 4
         W = rng.normal(0, 1, (l, d))
         if trial % 2:
-            W = np.outer(rng.uniform(-3, 3, l), rng.normal(0, 1, d)) + 10 ** rng.uniform(-3, 0) * W
+            W = np.outer(rng.uniform(-3, 3, l), rng.normal(0, 1, d)) + 10 ** rng.uniform(-5, 0) * W
+        if d == 3 and trial % 3 == 0:  # nearly coplanar score differences
+            W[:, 2] = W[:, 0] - 2 * W[:, 1] + 10 ** rng.uniform(-6, -1) * W[:, 2]
         c = rng.normal(0, 1, l)
         assert abs(_argmin_cells_sum(W, c) - 1.0) < 1e-13, (trial, W, c)
 

@@ -1,0 +1,109 @@
+"""Benchmark of the uniform equilibrium solver (issue 2), ratios measured in one run.
+
+Prints:
+
+* F_s evaluations per second (one split per call, and a batch of splits per call) for l = 2
+  (paper_binary) and l = 3 (paper_three_targets), n = 2, and the ratio against one Riccati solve
+  (``riccati_gains``, the same K steps) — an F_s evaluation after the precomputation should cost
+  far less than a Riccati solve;
+* the time to all Gaussian fixed points of paper_three_targets (l = 3, n = 2, steps = 100), from a
+  fresh Game (Riccati, basins and the search) and with the Game's precomputation cached;
+* the time of the finite-N search at N = 600, l = 3 (an Empirical sample of paper_three_targets),
+  against a bare numpy baseline: one argmin over the (N, l) scores, times the number of lattice
+  points (what a plain exhaustive search would cost).
+
+Times are the best of ``--repeats`` runs. Usage::
+
+    python benchmarks/bench_equilibrium.py [--steps 100] [--repeats 5] [--N 600]
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from math import comb
+
+import numpy as np
+
+from equilibrium import Empirical
+from equilibrium.presets import preset
+from equilibrium.riccati import riccati_gains
+
+
+def best_time(fn, repeats: int, inner: int = 1) -> float:
+    """Best over ``repeats`` of the mean time of ``inner`` consecutive calls."""
+    out = []
+    for _ in range(repeats):
+        t = time.perf_counter()
+        for _ in range(inner):
+            fn()
+        out.append((time.perf_counter() - t) / inner)
+    return min(out)
+
+
+def bench_F_s(name: str, steps: int, repeats: int) -> None:
+    p = preset(name)
+    game, pop = p.game(steps=steps), p.population()
+    basins = game.basins  # precomputation: both Riccati recursions and the basin coefficients
+    pop.basin_probabilities(basins, np.full(game.l, 1.0 / game.l))  # per-basin polytope set-up
+    rng = np.random.default_rng(0)
+    lams = rng.dirichlet(np.ones(game.l), size=1000)
+    it = iter(np.tile(lams, (100, 1)))
+    t_one = best_time(lambda: pop.basin_probabilities(basins, next(it)), repeats, inner=200)
+    t_batch = best_time(lambda: pop.basin_probabilities(basins, lams), repeats) / len(lams)
+    t_ric = best_time(lambda: riccati_gains(game.Ad, game.Bd, game.q * game.dt, game.r * game.dt, game.M,
+                                            game.steps), repeats, inner=5)
+    print(f"F_s {name:<20} l = {game.l}, n = {game.n}, K = {game.steps}: "
+          f"{1 / t_one:>9.0f} evals/s single ({t_one * 1e6:7.1f} us), "
+          f"{1 / t_batch:>9.0f} evals/s batched ({t_batch * 1e6:6.2f} us); "
+          f"one Riccati solve {t_ric * 1e6:7.1f} us = {t_ric / t_one:6.1f}x single, {t_ric / t_batch:7.1f}x batched")
+
+
+def bench_gaussian_fixed_points(steps: int, repeats: int) -> None:
+    p = preset("paper_three_targets")
+    pop = p.population()
+    t_fresh = best_time(lambda: p.game(steps=steps).fixed_points(pop), repeats)
+    game = p.game(steps=steps)
+    eqs = game.fixed_points(pop)
+    t_warm = best_time(lambda: game.fixed_points(pop), repeats)
+    t_ric = best_time(lambda: riccati_gains(game.Ad, game.Bd, game.q * game.dt, game.r * game.dt, game.M,
+                                            game.steps), repeats, inner=5)
+    print(f"all Gaussian fixed points, paper_three_targets (l = 3, n = 2, K = {game.steps}): "
+          f"{t_fresh:.3f} s from a fresh Game, {t_warm:.3f} s with its precomputation cached "
+          f"(= {t_warm / t_ric:.0f} Riccati solves); {eqs.n_evaluations} F_s evaluations; "
+          f"found {len(eqs)}: {[np.round(e.split, 4).tolist() for e in eqs]}")
+
+
+def bench_finite_N(N: int, steps: int, repeats: int) -> None:
+    p = preset("paper_three_targets")
+    game = p.game(steps=steps)
+    X0 = p.population().sample(N, np.random.default_rng(0))
+    pop = Empirical(X0)
+    basins = game.basins
+    t_search = best_time(lambda: game.fixed_points(pop, allow_empty=True), repeats)
+    eqs = game.fixed_points(pop, allow_empty=True)
+    Z = X0 @ basins.w.T
+    c = basins.offsets(pop.mean, np.full(game.l, 1.0 / game.l))
+    t_argmin = best_time(lambda: np.argmin(Z + c, axis=1), repeats, inner=2000)
+    points = comb(N + game.l - 1, game.l - 1)
+    baseline = t_argmin * points
+    print(f"finite-N lattice search, N = {N}, l = {game.l} ({points} lattice points): {t_search:.3f} s; "
+          f"bare numpy baseline (one argmin over ({N}, {game.l}) scores = {t_argmin * 1e6:.1f} us, x points) "
+          f"{baseline:.3f} s; speed-up {baseline / t_search:.1f}x; found {len(eqs)}: "
+          f"{[e.counts.tolist() for e in eqs]}")
+
+
+def main(argv=None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--steps", type=int, default=100)
+    ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--N", type=int, default=600)
+    args = ap.parse_args(argv)
+    bench_F_s("paper_binary", args.steps, args.repeats)
+    bench_F_s("paper_three_targets", args.steps, args.repeats)
+    bench_gaussian_fixed_points(args.steps, args.repeats)
+    bench_finite_N(args.N, args.steps, args.repeats)
+
+
+if __name__ == "__main__":
+    main()
