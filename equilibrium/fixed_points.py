@@ -247,6 +247,9 @@ def _distribution(game, pop, tol, grid, starts, fine):
     out, res = [], []
     for y in ys:
         lam = sm.full(y)
+        if np.any(lam < 0) and lam.min() > -tol:  # rounding below 0 (e.g. −1e-31): a split is ≥ 0
+            lam = np.clip(lam, 0.0, None)
+            lam /= lam.sum()
         r = float(np.max(np.abs(sm.F(lam) - lam)))
         if r <= tol and not any(np.max(np.abs(lam - o)) < 1e-7 for o in out):
             out.append(lam)
