@@ -278,8 +278,9 @@ def _match(a, b, tol=1e-7):
     return all(any(np.max(np.abs(x - y)) < tol for y in b) for x in a)
 
 
-@pytest.mark.parametrize("q,sigma,at_least", [(2.0, 1.0, 5), (2.0, 0.5, 7), (0.5, 1.0, 1)])
-def test_gaussian_three_targets_all_fixed_points_vs_root_scan(q, sigma, at_least):
+@pytest.mark.parametrize("q,sigma,at_least,res", [(2.0, 1.0, 5, 16), (2.0, 0.5, 7, 16), (0.5, 1.0, 1, 16),
+                                                   (20.0, 1.0, 7, 24)])
+def test_gaussian_three_targets_all_fixed_points_vs_root_scan(q, sigma, at_least, res):
     game = _triangle_game(q)
     pop = Gaussian([0.05, -0.03], sigma**2 * np.eye(2))
     eqs = game.fixed_points(pop)
@@ -287,8 +288,8 @@ def test_gaussian_three_targets_all_fixed_points_vs_root_scan(q, sigma, at_least
     for e in eqs:
         r = np.max(np.abs(pop.basin_probabilities(game.basins, e.split) - e.split))
         assert r <= 1e-10 and e.residual <= 1e-10
-        assert abs(e.split.sum() - 1) < 1e-12
-    ref = _root_scan_l3(game, pop)
+        assert abs(e.split.sum() - 1) < 1e-12 and np.all(e.split >= 0.0)
+    ref = _root_scan_l3(game, pop, res=res)
     assert len(ref) >= at_least
     assert _match(ref, ours), "a fixed point found by the independent scan is missing"
     assert _match(ours, ref), "a returned fixed point is not found by the independent scan"

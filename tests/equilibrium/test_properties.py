@@ -116,7 +116,7 @@ def _check_gaussian_fixed_points(game: Game, pop: Gaussian, **options):
     for e in eqs:
         r = np.max(np.abs(pop.basin_probabilities(game.basins, e.split) - e.split))
         assert r <= 1e-10 and e.residual <= 1e-10
-        assert abs(e.split.sum() - 1) < 1e-12 and np.all(e.split >= -1e-12)
+        assert abs(e.split.sum() - 1) < 1e-12 and np.all(e.split >= 0.0)
     for a in range(len(eqs)):
         for b in range(a):
             assert np.max(np.abs(eqs[a].split - eqs[b].split)) > 1e-7
