@@ -265,7 +265,7 @@ class StandardPolytope:
         if b.shape[-1] != self.m:
             raise ValueError(f"b must have last dimension {self.m}, got shape {b.shape}")
         shape = b.shape[:-1]
-        bf = b.reshape(-1, self.m)
+        bf = b.reshape(int(np.prod(shape)), self.m)  # explicit size: m = 0 (one target) is R^d
         ok = np.all(bf[:, self.zero_rows] >= 0.0, axis=1) if self.zero_rows.any() else None
         bn = (bf / self.norms)[:, self.live]
         err = np.zeros(bf.shape[0])
@@ -318,7 +318,7 @@ class StandardPolytope:
         """E[z 1{A z ≤ b}] (..., d) by Tallis' identity (module docstring)."""
         b = np.asarray(b, dtype=float)
         shape = b.shape[:-1]
-        bf = b.reshape(-1, self.m)
+        bf = b.reshape(int(np.prod(shape)), self.m)  # explicit size: m = 0 (one target) is R^d
         out = np.zeros((bf.shape[0], self.d))
         bn = bf / self.norms
         live = np.flatnonzero(self.live)
