@@ -353,3 +353,14 @@ def test_population_dimension_mismatch():
 
 def test_no_fixed_point_error_is_a_runtime_error():
     assert issubclass(NoFixedPointError, RuntimeError)
+
+
+def test_single_target_is_the_trivial_fixed_point():
+    game = Game(np.eye(2), np.eye(2), [[1.0, -2.0]], steps=10)
+    X0 = np.random.default_rng(0).normal(0, 1, (9, 2))
+    eqs = game.fixed_points(Empirical(X0))
+    assert len(eqs) == 1 and eqs[0].counts.tolist() == [9]
+    _assert_self_replicating(game, X0, eqs)
+    eqs = game.fixed_points(Gaussian([0.0, 0.0], np.eye(2)))
+    assert len(eqs) == 1 and eqs[0].split.tolist() == [1.0]
+    np.testing.assert_allclose(eqs[0].mean_path, fixed_point_path(game, np.zeros(2), game.targets[0]), atol=1e-10)

@@ -296,3 +296,10 @@ def test_prob_rejects_wrong_b_shape():
     poly = StandardPolytope(np.eye(2))
     with pytest.raises(ValueError, match="b"):
         poly.prob(np.zeros(3))
+
+
+def test_no_constraints_is_the_whole_space():
+    poly = StandardPolytope(np.zeros((0, 2)))
+    assert poly.prob(np.zeros(0)) == 1.0
+    np.testing.assert_array_equal(poly.prob(np.zeros((3, 0))), np.ones(3))
+    np.testing.assert_array_equal(poly.first_moment(np.zeros(0)), np.zeros(2))
