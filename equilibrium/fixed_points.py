@@ -29,6 +29,7 @@ from math import comb
 import numpy as np
 from scipy import optimize
 
+from ._validation import as_scalar
 from .populations import Empirical, Gaussian, GaussianMixture
 from .result import Equilibria, Equilibrium
 
@@ -38,7 +39,7 @@ class NoFixedPointError(RuntimeError):
 
 
 def fixed_points(game, population, *, tol: float = 1e-10, grid: int = 2049,
-                 starts: int = 6, fine: int = 40, max_lattice: int = 20_000_000,
+                 starts: int | None = None, fine: int | None = None, max_lattice: int = 20_000_000,
                  allow_empty: bool = False) -> Equilibria:
     """Every fixed point of the split map of ``game`` for ``population``.
 
@@ -47,14 +48,24 @@ def fixed_points(game, population, *, tol: float = 1e-10, grid: int = 2049,
         population: :class:`Empirical`, :class:`Gaussian` or :class:`GaussianMixture`.
         tol: acceptance threshold on |F_s(λ) − λ|_∞ for distributions.
         grid: number of α grid points for l = 2 distributions.
-        starts: resolution of the coarse simplex lattice of Broyden starts (l ≥ 3).
-        fine: resolution of the fine simplex lattice scanned for extra starts (l ≥ 3).
+        starts: resolution of the coarse simplex lattice of Broyden starts (l ≥ 3; default 6 for
+            l = 3, 4 for l ≥ 4).
+        fine: resolution of the fine simplex lattice scanned for extra starts (l ≥ 3; default 40
+            for l = 3, 16 for l = 4, 8 beyond: the lattice has C(fine + l − 1, l − 1) points).
         max_lattice: refuse an Empirical lattice search with more points than this.
         allow_empty: return an empty list instead of raising when no fixed point exists.
 
     Returns:
         :class:`Equilibria`, a list of :class:`Equilibrium` sorted by social cost (ascending).
     """
+    if starts is None:
+        starts = 6 if game.l <= 3 else 4
+    if fine is None:
+        fine = {3: 40, 4: 16}.get(game.l, 8)
+    tol = as_scalar(tol, "tol", low=0.0, low_open=True)
+    grid = as_scalar(grid, "grid", low=3, integer=True)
+    starts = as_scalar(starts, "starts", low=1, integer=True)
+    fine = as_scalar(fine, "fine", low=2, integer=True)
     if not isinstance(population, Empirical | Gaussian | GaussianMixture):
         raise TypeError("population must be Empirical, Gaussian or GaussianMixture, got "
                         f"{type(population).__name__}")
