@@ -42,6 +42,8 @@ from .profiles import profile as get_profile
 __all__ = [
     "DeviationTask",
     "Deviator",
+    "EquilibriumFeatures",
+    "PotentialShaping",
     "ResidualAction",
     "evaluate_deviator",
     "evaluate_policy_deviation",
@@ -60,6 +62,13 @@ class ResidualAction(gym.ActionWrapper):
       deviation: K_k grows to ≈ M Bdᵀ/(r dt + M|Bd|²) at the horizon, so holding the agent near
       another target than c needs a correction of the size of the whole action box (ρ ≳ 1.1 on the
       paper's binary set-up); ρ = 2 makes every action reachable.
+    * ``base="closed_loop"``: the equilibrium feedback with the target re-chosen at every step,
+      u = −K_k x − k_k^{j*}, j* = argmin_j V_k^j(x), V_k^j(x) = ½xᵀΓ_k x + β_k^jᵀx + δ_k^j the
+      cost-to-go of tracking x̂ towards p_j (Lemma ``lemma: tracking``): the dynamic-programming
+      feedback of the agent's best response to x̂, identical to the equilibrium law on its path (the
+      start choice stays optimal, see :mod:`agents.policies`). Off the path it re-targets, so a small
+      correction that carries the agent across a basin boundary is completed by the base, instead of
+      being fought: switching targets becomes a small, learnable correction.
     * ``base="nominal"``: the equilibrium control sequence along the deviator's own equilibrium
       trajectory from its initial state (open loop, computed at reset with
       ``Equilibrium.rollout``); corrections accumulate instead of being fought, and the exact best
@@ -68,7 +77,7 @@ class ResidualAction(gym.ActionWrapper):
     ρ = ``scale`` (scalar or (m,)); the env clips a_eq + ρ a to [−1, 1] and scales to physical units.
     """
 
-    BASES = ("feedback", "nominal")
+    BASES = ("feedback", "closed_loop", "nominal")
 
     def __init__(self, env: gym.Env, scale=1.0, base: str = "feedback"):
         super().__init__(env)
@@ -81,6 +90,11 @@ class ResidualAction(gym.ActionWrapper):
         self.base = base
         self.action_space = gym.spaces.Box(-1.0, 1.0, shape=(m,), dtype=np.float32)
         self._nominal: np.ndarray | None = None
+        self._mfg = None
+        if base == "closed_loop":
+            from .policies import MFGPolicy
+
+            self._mfg = MFGPolicy(env.unwrapped.equilibrium)
 
     def reset(self, **kwargs):
         out = self.env.reset(**kwargs)
@@ -95,11 +109,91 @@ class ResidualAction(gym.ActionWrapper):
         env = self.env.unwrapped
         if self.base == "feedback":
             return env.equilibrium_action()
+        if self.base == "closed_loop":
+            k = min(env.k, env.game.steps - 1)
+            x = env.state[None]
+            mfg = self._mfg
+            j = np.argmin(mfg.values(k, x), axis=1)
+            return (-x @ mfg.gains[k].T - mfg.feedforward[k, j])[0] / env.action_scale
         return self._nominal[min(env.k, len(self._nominal) - 1)]
 
     def action(self, action):
         a = np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0)
         return self.base_action() + self.scale * a
+
+
+class EquilibriumFeatures(gym.ObservationWrapper):
+    """Appends the equilibrium feedback towards every target to the observation.
+
+    Feature j (m values, in the env's [−1, 1] action units) is u^j = (−K_k x − k_k^j) / b: the control
+    the equilibrium's tracking law (eq:ctr) would apply at the current state if the agent were
+    heading to p_j. A policy that learns the whole control can then copy the law of the target it
+    chooses and learn the choice and a correction, instead of re-learning the time-varying LQR gains
+    (K_k grows like M/(r + M (T − t_k)) towards the horizon). The features are a function of the
+    observed (x, τ) only: no information is added, the learning problem is reparametrized.
+    """
+
+    def __init__(self, env: gym.Env):
+        super().__init__(env)
+        from .policies import MFGPolicy
+
+        base = env.unwrapped
+        self._mfg = MFGPolicy(base.equilibrium)
+        l, m = base.game.l, base.game.m
+        low = np.concatenate([env.observation_space.low, np.full(l * m, -np.inf)])
+        high = np.concatenate([env.observation_space.high, np.full(l * m, np.inf)])
+        self.observation_space = gym.spaces.Box(low.astype(env.observation_space.dtype),
+                                                high.astype(env.observation_space.dtype),
+                                                dtype=env.observation_space.dtype)
+
+    def features(self) -> np.ndarray:
+        base = self.env.unwrapped
+        k = min(base.k, base.game.steps - 1)
+        x = base.state
+        u = -(x @ self._mfg.gains[k].T)[None, :] - self._mfg.feedforward[k]  # (l, m)
+        return (u / base.action_scale).ravel()
+
+    def observation(self, observation):
+        return np.concatenate([observation, self.features()]).astype(self.observation_space.dtype)
+
+
+class PotentialShaping(gym.Wrapper):
+    """Potential-based reward shaping with the equilibrium's cost-to-go (Ng, Harada & Russell 1999).
+
+    With Φ_k(x) = −min_j V_k^j(x), V_k^j(x) = ½xᵀΓ_k x + β_k^jᵀx + δ_k^j the cost-to-go of tracking
+    the anticipated mean x̂ towards p_j (Lemma ``lemma: tracking``), and Φ_K ≡ 0, the shaped reward
+    of step k is r_k + Φ_{k+1}(x_{k+1}) − Φ_k(x_k). Over an episode the shaped return is the true
+    return −J plus the constant min_j V_0^j(x_0), which the policy cannot change: optimal policies
+    (and the costs in ``info``) are unchanged. Each shaped reward is the step's cost *relative to
+    what the mean-field model predicts*: 0 in expectation along the equilibrium when x̄ = x̂, and
+    non-zero exactly where the finite population departs from the model, which is where a deviator
+    gains. Credit is assigned at the step that earns it instead of at the terminal cost.
+    """
+
+    def __init__(self, env: gym.Env):
+        super().__init__(env)
+        from .policies import MFGPolicy
+
+        self._mfg = MFGPolicy(env.unwrapped.equilibrium)
+        self._phi = 0.0
+
+    def _potential(self) -> float:
+        env = self.env.unwrapped
+        if env.k >= env.game.steps:
+            return 0.0
+        return -float(np.min(self._mfg.values(env.k, env.state[None])))
+
+    def reset(self, **kwargs):
+        out = self.env.reset(**kwargs)
+        self._phi = self._potential()
+        return out
+
+    def step(self, action):
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        phi = self._potential()
+        shaped = float(reward) + phi - self._phi
+        self._phi = phi
+        return obs, shaped, terminated, truncated, info
 
 
 @dataclass(frozen=True)
@@ -122,19 +216,25 @@ class DeviationTask:
         selection: which equilibrium the others play (index among fixed points sorted by social cost).
         steps: optional override of the preset's K.
         x0_seed: seed of the fixed X0 ("fixed" mode).
+        shaping: potential-based reward shaping with the equilibrium's cost-to-go
+            (:class:`PotentialShaping`; policy-invariant, only the learning signal changes).
+        features: append the equilibrium feedback towards every target to the observation
+            (:class:`EquilibriumFeatures`).
     """
 
     n_agents: int
     preset: str = "paper_binary"
     initial_states: str = "resample"
     observation: str = "target"
-    residual: str | None = "feedback"
-    residual_scale: float = 2.0
+    residual: str | None = "closed_loop"
+    residual_scale: float = 0.3
     action_scale: float | None = None
     deviator: int | None = None
     selection: int = 0
     steps: int | None = None
     x0_seed: int = 0
+    shaping: bool = True
+    features: bool = False
 
     def __post_init__(self):
         if isinstance(self.n_agents, bool) or not isinstance(self.n_agents, int) or self.n_agents < 2:
@@ -166,6 +266,10 @@ class DeviationTask:
             selection=self.selection, observation=self.observation, dtype=dtype, action_scale=self.action_scale)
         if residual and self.residual is not None:
             env = ResidualAction(env, self.residual_scale, base=self.residual)
+        if self.features:
+            env = EquilibriumFeatures(env)
+        if self.shaping:
+            env = PotentialShaping(env)
         return env
 
 
@@ -176,25 +280,29 @@ def _population(name: str):
 
 
 def make_vec_env(task: DeviationTask, n_envs: int, seed: int | None, *, normalize: bool = True,
-                 gamma: float = 1.0, env=None):
+                 norm_reward: bool = True, reward_scale: float = 1.0, gamma: float = 1.0, env=None):
     """DummyVecEnv of ``n_envs`` deviation envs (Monitor-wrapped), seeded seed, seed+1, …, + VecNormalize.
 
-    ``env``: an optional already-built env reused for ``n_envs = 1`` (the equilibria of the task are
-    computed once per env construction).
+    Rewards are multiplied by ``reward_scale`` (after the Monitor, which records the true returns);
+    VecNormalize normalizes observations and, with ``norm_reward``, rewards. ``env``: an optional
+    already-built env reused as the first one (the equilibria of the task are computed once per env).
     """
     from stable_baselines3.common.monitor import Monitor
     from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
     def factory(i):
         def make():
-            return Monitor(env if (env is not None and i == 0) else task.make_env())
+            e = Monitor(env if (env is not None and i == 0) else task.make_env())
+            if reward_scale != 1.0:
+                e = gym.wrappers.TransformReward(e, lambda r: reward_scale * r)
+            return e
         return make
 
     venv = DummyVecEnv([factory(i) for i in range(int(n_envs))])
     if seed is not None:
         venv.seed(seed)
     if normalize:
-        venv = VecNormalize(venv, norm_obs=True, norm_reward=True, gamma=gamma)
+        venv = VecNormalize(venv, norm_obs=True, norm_reward=norm_reward, gamma=gamma)
     return venv
 
 
@@ -279,7 +387,8 @@ def train_deviator(task: DeviationTask, algo: str = "ppo", profile: str | Traini
     _sb3.configure_torch(torch_threads)
     kw = prof.kwargs(algo)
     gamma = kw.get("gamma", 1.0)
-    venv = make_vec_env(task, prof.n_envs[algo], seed, gamma=gamma)
+    venv = make_vec_env(task, prof.n_envs[algo], seed, gamma=gamma, norm_reward=prof.norm_reward.get(algo, True),
+                        reward_scale=prof.reward_scale.get(algo, 1.0))
     if algo == "td3" and "action_noise" not in kw:
         from stable_baselines3.common.noise import NormalActionNoise
 

@@ -6,8 +6,8 @@ step of batch 256 through 256×256 networks per env step) only about 60 steps/s,
 with 64×64 networks and one gradient step per 4 env steps (``train_freq=16, gradient_steps=4``)
 run at roughly 7e2–9e2 steps/s. The profiles below use these affordable settings:
 
-* ``quick``: minutes per deviator (PPO 2e5 steps, SAC / TD3 4e4 steps);
-* ``full``: tens of minutes per deviator (PPO 2e6 steps, SAC / TD3 4e5 steps);
+* ``quick``: minutes per deviator (PPO 1e6 steps ≈ 3–4 min, SAC / TD3 4e4 steps ≈ 1–2 min);
+* ``full``: tens of minutes per deviator (PPO 5e6 steps, SAC / TD3 4e5 steps);
 * ``test``: seconds, for the test-suite only (nothing is expected to be learned).
 
 All algorithms use γ = 1: the game has a finite horizon K with the normalized time in the
@@ -32,6 +32,10 @@ class TrainingProfile:
         n_envs: parallel envs (DummyVecEnv) per algorithm.
         algo_kwargs: keyword arguments of the SB3 constructors, per algorithm (``policy_kwargs``
             included).
+        norm_reward: per algorithm, whether VecNormalize also normalizes rewards (observations always
+            are). Off for SAC / TD3: VecNormalize's return statistics never forget the huge returns of
+            the first random episodes, which shrinks later rewards below SAC's entropy bonus.
+        reward_scale: per algorithm, a fixed factor applied to the rewards before VecNormalize.
         eval_episodes: paired evaluation episodes.
         shared_timesteps: budget of the parameter-sharing PPO learner (agent-steps).
         shared_n_envs: copies of the N-agent env concatenated by SuperSuit.
@@ -42,6 +46,8 @@ class TrainingProfile:
     timesteps: dict
     n_envs: dict
     algo_kwargs: dict
+    norm_reward: dict = field(default_factory=lambda: {"ppo": True, "sac": False, "td3": False})
+    reward_scale: dict = field(default_factory=lambda: {"ppo": 1.0, "sac": 0.1, "td3": 0.1})
     eval_episodes: int = 200
     shared_timesteps: int = 200_000
     shared_n_envs: int = 2
@@ -74,7 +80,7 @@ class TrainingProfile:
 def _ppo(n_steps: int, batch: int, epochs: int, lr: float, net: list[int]) -> dict:
     return dict(n_steps=n_steps, batch_size=batch, n_epochs=epochs, learning_rate=lr, gamma=1.0,
                 gae_lambda=0.95, clip_range=0.2, ent_coef=0.0, max_grad_norm=0.5,
-                policy_kwargs=dict(net_arch=dict(pi=net, vf=net), log_std_init=-1.0))
+                policy_kwargs=dict(net_arch=dict(pi=net, vf=net), log_std_init=-1.5))
 
 
 def _off(lr: float, buffer: int, starts: int, net: list[int], tf: int, gs: int, batch: int) -> dict:
@@ -100,7 +106,7 @@ PROFILES: dict[str, TrainingProfile] = {
         shared_kwargs=_ppo(128, 128, 2, 3e-4, [32, 32])),
     "quick": TrainingProfile(
         name="quick",
-        timesteps={"ppo": 200_000, "sac": 40_000, "td3": 40_000},
+        timesteps={"ppo": 1_000_000, "sac": 40_000, "td3": 40_000},
         n_envs={"ppo": 8, "sac": 1, "td3": 1},
         algo_kwargs={"ppo": _ppo(512, 512, 10, 3e-4, [64, 64]),
                      "sac": _sac(lr=1e-3, buffer=200_000, starts=2000, net=[64, 64], tf=16, gs=4, batch=256),
@@ -109,7 +115,7 @@ PROFILES: dict[str, TrainingProfile] = {
         shared_kwargs=_ppo(256, 512, 10, 3e-4, [64, 64])),
     "full": TrainingProfile(
         name="full",
-        timesteps={"ppo": 2_000_000, "sac": 400_000, "td3": 400_000},
+        timesteps={"ppo": 5_000_000, "sac": 400_000, "td3": 400_000},
         n_envs={"ppo": 8, "sac": 1, "td3": 1},
         algo_kwargs={"ppo": _ppo(1024, 1024, 10, 3e-4, [128, 128]),
                      "sac": _sac(lr=3e-4, buffer=1_000_000, starts=5000, net=[128, 128], tf=16, gs=4, batch=256),

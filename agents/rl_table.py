@@ -50,32 +50,54 @@ def _pm(mean: float, lo: float, hi: float) -> str:
     return f"{_fmt(mean)} ± {_fmt((hi - lo) / 2)}"
 
 
-def run(n_agents=(2, 5, 10), algos=("ppo", "sac"), profile: str = "quick", seed: int = 0,
+METHODS: dict[str, tuple[str, dict]] = {
+    # name: (algorithm, DeviationTask overrides)
+    "ppo": ("ppo", {"residual": None, "action_scale": 50.0, "shaping": True, "features": True}),
+    "ppo_residual": ("ppo", {"residual": "closed_loop", "residual_scale": 0.3, "shaping": True}),
+    "sac": ("sac", {"residual": None, "action_scale": 50.0, "shaping": True, "features": True}),
+    "sac_residual": ("sac", {"residual": "closed_loop", "residual_scale": 0.1, "shaping": True}),
+    "td3_residual": ("td3", {"residual": "closed_loop", "residual_scale": 0.1, "shaping": True}),
+}
+"""The deviators of the table: PPO / SAC learning the whole control (from scratch, actions in
+±50 physical units, which covers every equilibrium and best-response control of paper_binary, with
+the equilibrium feedback towards each target as extra observation features,
+:class:`~agents.deviators.EquilibriumFeatures`) or a correction to the equilibrium's closed-loop
+feedback (residual); all with the policy-invariant potential-based shaping of
+:class:`~agents.deviators.PotentialShaping`."""
+
+
+def run(n_agents=(2, 5, 10), methods=("ppo", "sac"), profile: str = "quick", seed: int = 0,
         eval_episodes: int | None = None, eval_seed: int = 10**6, task: DeviationTask | None = None,
         log=print) -> dict:
-    """Train and evaluate every (N, algorithm); returns a JSON-friendly dict of all results."""
+    """Train and evaluate every (N, method); returns a JSON-friendly dict of all results."""
     prof = get_profile(profile)
     E = int(eval_episodes if eval_episodes is not None else prof.eval_episodes)
     base_task = task or DeviationTask(n_agents=2)
+    unknown = [m for m in methods if m not in METHODS]
+    if unknown:
+        raise ValueError(f"unknown method(s) {unknown}; known: {sorted(METHODS)}")
     rows = []
     for N in n_agents:
-        t = replace(base_task, n_agents=int(N))
-        env = t.make_env()
-        ref = evaluate_policy_deviation(NoSocialPolicy(t.game()), t, n_episodes=E, eval_seed=eval_seed,
+        t_ref = replace(base_task, n_agents=int(N))
+        ref = evaluate_policy_deviation(NoSocialPolicy(t_ref.game()), t_ref, n_episodes=E, eval_seed=eval_seed,
                                         label=f"no-social N={N}")
         log(f"N={N}: exact mean eps {ref.exact_gain_mean:.4g}; no-social deviator: {ref}")
         entry = {"n_agents": int(N), "exact": {"mean": ref.exact_gain_mean, "ci_low": ref.exact_gain_ci_low,
                                                "ci_high": ref.exact_gain_ci_high,
                                                "exact_switch_rate": ref.extra["exact_switch_rate"]},
-                 "no_social": ref.summary(), "algos": {}}
-        for algo in algos:
+                 "no_social": ref.summary(), "methods": {}}
+        for name in methods:
+            algo, over = METHODS[name]
+            t = replace(t_ref, **over)
             t0 = time.perf_counter()
             dev = train_deviator(t, algo, prof, seed=seed)
-            ev = evaluate_deviator(dev, n_episodes=E, eval_seed=eval_seed, env=env)
-            log(f"N={N} {algo}: {ev} | {dev.timesteps} steps, train {dev.wall_time:.0f} s, "
+            ev = evaluate_deviator(dev, n_episodes=E, eval_seed=eval_seed)
+            log(f"N={N} {name}: {ev} | {dev.timesteps} steps, train {dev.wall_time:.0f} s, "
                 f"total {time.perf_counter() - t0:.0f} s, switch rate {ev.extra['switch_rate']:.3f} "
                 f"(exact {ev.extra['exact_switch_rate']:.3f})")
-            entry["algos"][algo] = ev.summary()
+            summary = ev.summary()
+            summary["task"] = asdict(t)
+            entry["methods"][name] = summary
         rows.append(entry)
     return {"profile": prof.name, "task": asdict(base_task), "eval_episodes": E, "eval_seed": eval_seed,
             "seed": seed, "machine": {"platform": platform.platform(), "python": sys.version.split()[0]},
@@ -83,31 +105,31 @@ def run(n_agents=(2, 5, 10), algos=("ppo", "sac"), profile: str = "quick", seed:
 
 
 def markdown(results: dict) -> str:
-    """The Markdown table of :func:`run`'s results."""
-    task = results["task"]
-    algos = list(results["rows"][0]["algos"]) if results["rows"] else []
-    lines = [
-        "| N | exact mean ε | " + " | ".join(
-            f"{a.upper()} gain | {a.upper()} recovery | {a.upper()} steps | {a.upper()} wall (s)" for a in algos)
-        + " | no-social gain | no-social recovery |",
-        "|---|---|" + "---|---|---|---|" * len(algos) + "---|---|",
-    ]
+    """The Markdown table of :func:`run`'s results (one line per N and deviator)."""
+    lines = ["| N | exact mean ε | deviator | gain | recovery share | switch rate (exact) | training steps "
+             "| wall time (s) |",
+             "|---:|---:|---|---:|---:|---:|---:|---:|"]
     for row in results["rows"]:
         ex = row["exact"]
-        cells = [str(row["n_agents"]), _pm(ex["mean"], ex["ci_low"], ex["ci_high"])]
-        for a in algos:
-            s = row["algos"][a]
-            cells += [_pm(s["gain_mean"], s["gain_ci_low"], s["gain_ci_high"]),
-                      _pm(s["recovery"], s["recovery_ci_low"], s["recovery_ci_high"]),
-                      f"{int(s['timesteps']):,}", f"{s['wall_time']:.0f}"]
+        exact = _pm(ex["mean"], ex["ci_low"], ex["ci_high"])
         ns = row["no_social"]
-        cells += [_pm(ns["gain_mean"], ns["gain_ci_low"], ns["gain_ci_high"]),
-                  _pm(ns["recovery"], ns["recovery_ci_low"], ns["recovery_ci_high"])]
-        lines.append("| " + " | ".join(cells) + " |")
+        lines.append(f"| {row['n_agents']} | {exact} | no-social policy (q = 0 LQR, no learning) | "
+                     f"{_pm(ns['gain_mean'], ns['gain_ci_low'], ns['gain_ci_high'])} | "
+                     f"{_pm(ns['recovery'], ns['recovery_ci_low'], ns['recovery_ci_high'])} | "
+                     f"{ns['switch_rate']:.2f} ({ns['exact_switch_rate']:.2f}) | – | – |")
+        for name, s in row["methods"].items():
+            gain = _pm(s["gain_mean"], s["gain_ci_low"], s["gain_ci_high"])
+            lines.append(f"| {row['n_agents']} | {exact} | {name} | {gain}"
+                         f" | {_pm(s['recovery'], s['recovery_ci_low'], s['recovery_ci_high'])} | "
+                         f"{s['switch_rate']:.2f} ({s['exact_switch_rate']:.2f}) | {int(s['timesteps']):,} | "
+                         f"{s['wall_time']:.0f} |")
+    task = results["task"]
     head = (f"Profile `{results['profile']}`, preset `{task['preset']}`, initial states `{task['initial_states']}`, "
-            f"observation `{task['observation']}`, residual `{task['residual']}` (ρ = {task['residual_scale']}), "
-            f"{results['eval_episodes']} paired evaluation episodes (seeds {results['eval_seed']}…), training seed "
-            f"{results['seed']}. ± are 95 % half-widths (paired t-interval for gains, delta method for recovery).")
+            f"observation `{task['observation']}`, {results['eval_episodes']} paired evaluation episodes (seeds "
+            f"{results['eval_seed']}…, the same for every deviator), training seed {results['seed']}. "
+            "± are 95 % half-widths (paired t-interval for the gain, delta method for the recovery share "
+            "= mean gain / mean exact gain). Switch rate: fraction of episodes in which the deviator ends "
+            "nearest another target than its equilibrium one (in parentheses: the exact best response).")
     return head + "\n\n" + "\n".join(lines) + "\n"
 
 
@@ -115,22 +137,18 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m agents.rl_table", description=__doc__.split("\n\n")[0])
     ap.add_argument("--profile", default="quick", help="training profile: test, quick, full")
     ap.add_argument("--n-agents", type=int, nargs="+", default=[2, 5, 10])
-    ap.add_argument("--algos", nargs="+", default=["ppo", "sac"])
+    ap.add_argument("--methods", nargs="+", default=["ppo", "ppo_residual", "sac", "sac_residual"],
+                    help=f"deviators, among {sorted(METHODS)}")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--eval-episodes", type=int, default=None)
     ap.add_argument("--preset", default="paper_binary")
     ap.add_argument("--observation", default=DeviationTask.observation)
-    ap.add_argument("--residual", default=DeviationTask.residual, help="feedback, nominal or none")
-    ap.add_argument("--residual-scale", type=float, default=DeviationTask.residual_scale)
-    ap.add_argument("--action-scale", type=float, default=None)
     ap.add_argument("--out", default=None, help="Markdown file to write the table to")
     ap.add_argument("--json", default=None, help="JSON file for the full results")
     args = ap.parse_args(argv)
-    task = DeviationTask(n_agents=2, preset=args.preset, observation=args.observation,
-                         residual=None if args.residual in ("none", "None") else args.residual,
-                         residual_scale=args.residual_scale, action_scale=args.action_scale)
+    task = DeviationTask(n_agents=2, preset=args.preset, observation=args.observation)
     t0 = time.perf_counter()
-    res = run(args.n_agents, args.algos, args.profile, args.seed, args.eval_episodes, task=task,
+    res = run(args.n_agents, args.methods, args.profile, args.seed, args.eval_episodes, task=task,
               log=lambda s: print(s, flush=True))
     res["total_wall_time"] = time.perf_counter() - t0
     table = markdown(res)

@@ -44,8 +44,18 @@ from .policies import ObservationLayout, Policy, rollout_env
 from .profiles import TrainingProfile
 from .profiles import profile as get_profile
 
-__all__ = ["ScaledActions", "SeedableSB3VecEnv", "SharedLearner", "SharedPolicy", "SharedResult", "SharedTask",
-           "evaluate_shared", "make_shared_vec_env", "train_shared"]
+__all__ = [
+    "ScaledActions",
+    "SeedableSB3VecEnv",
+    "SharedLearner",
+    "SharedPolicy",
+    "SharedResult",
+    "SharedShaping",
+    "SharedTask",
+    "evaluate_shared",
+    "make_shared_vec_env",
+    "train_shared",
+]
 
 
 class ScaledActions(BaseParallelWrapper):
@@ -73,6 +83,50 @@ class ScaledActions(BaseParallelWrapper):
         b = self.bound
         return self.env.step({a: b * np.clip(np.asarray(u, dtype=np.float64), -1.0, 1.0)
                               for a, u in actions.items()})
+
+    @property
+    def agents(self):
+        return self.env.agents
+
+    @property
+    def possible_agents(self):
+        return self.env.possible_agents
+
+
+class SharedShaping(BaseParallelWrapper):
+    """Potential-based reward shaping for every agent: r_{i,k} + Φ_{k+1}(x_{i,k+1}) − Φ_k(x_{i,k}).
+
+    Φ_k(x) = −min_j V_k^j(x) with the value functions of a :class:`~agents.policies.LinearFeedbackPolicy`
+    (``NoSocialPolicy``: the q = 0 LQR cost-to-go, no knowledge of any equilibrium; ``MFGPolicy``:
+    the equilibrium's tracking cost-to-go), Φ_K ≡ 0. Each agent's shaped return is its true return
+    plus −Φ_0(x_{i,0}), which no policy can change, and Φ depends on the agent's own state only, so
+    the Nash equilibria of the game are preserved (Devlin & Kudenko 2011); only the learning signal
+    becomes dense (credit at the step that earns it instead of at the terminal cost).
+    """
+
+    def __init__(self, env, values_policy):
+        super().__init__(env)
+        self._values = values_policy
+        self._phi: np.ndarray | None = None
+
+    def _potential(self) -> np.ndarray:
+        base = self.env.unwrapped
+        if base.core.k >= base.game.steps:
+            return np.zeros(base.num_agents_max)
+        return -np.min(self._values.values(base.core.k, base.states), axis=1)
+
+    def reset(self, seed=None, options=None):
+        out = self.env.reset(seed=seed, options=options)
+        self._phi = self._potential()
+        return out
+
+    def step(self, actions):
+        obs, rewards, terms, truncs, infos = self.env.step(actions)
+        phi = self._potential()
+        names = self.env.unwrapped.possible_agents
+        shaped = {a: float(rewards[a]) + float(phi[i] - self._phi[i]) for i, a in enumerate(names) if a in rewards}
+        self._phi = phi
+        return obs, shaped, terms, truncs, infos
 
     @property
     def agents(self):
@@ -133,6 +187,8 @@ class SharedTask:
             env's action bound (≈ 8 × the typical equilibrium control on paper_binary, which makes
             precise control hard to learn); 50 covers every equilibrium and best-response control
             of paper_binary (their largest |u| component is ≈ 40).
+        shaping: None, "no_social" or "mfg": potential-based reward shaping (:class:`SharedShaping`)
+            with the q = 0 LQR cost-to-go or the equilibrium's (lowest social cost, of the population).
     """
 
     n_agents: int
@@ -140,10 +196,13 @@ class SharedTask:
     observation: str = "local"
     steps: int | None = None
     action_scale: float | None = 50.0
+    shaping: str | None = "no_social"
 
     def __post_init__(self):
         if isinstance(self.n_agents, bool) or not isinstance(self.n_agents, int) or self.n_agents < 1:
             raise ValueError(f"n_agents must be an integer >= 1, got {self.n_agents!r}")
+        if self.shaping not in (None, "no_social", "mfg"):
+            raise ValueError(f"shaping must be None, 'no_social' or 'mfg', got {self.shaping!r}")
         if self.observation not in ("local", "mean"):
             raise ValueError(f"observation must be 'local' or 'mean', got {self.observation!r}")
         get_preset(self.preset)
@@ -156,12 +215,23 @@ class SharedTask:
         return get_preset(self.preset).population()
 
     def make_env(self, scaled: bool = True, **kw):
-        """The ParallelEnv (float32 observations), actions in [−1, 1] when ``scaled``."""
+        """The ParallelEnv (float32 observations); for training (``scaled``): actions in [−1, 1] and
+        the reward shaping of the task."""
         from envs import collective_choice_v0
 
-        env = collective_choice_v0.parallel_env(n_agents=self.n_agents, game=self.game(),
+        from .policies import MFGPolicy, NoSocialPolicy
+
+        game = self.game()
+        env = collective_choice_v0.parallel_env(n_agents=self.n_agents, game=game,
                                                 population=self.population(), observation=self.observation, **kw)
-        return ScaledActions(env, self.action_scale) if scaled else env
+        if not scaled:
+            return env
+        env = ScaledActions(env, self.action_scale)
+        if self.shaping == "no_social":
+            env = SharedShaping(env, NoSocialPolicy(game))
+        elif self.shaping == "mfg":
+            env = SharedShaping(env, MFGPolicy(game.fixed_points(self.population())[0]))
+        return env
 
 
 def make_shared_vec_env(task: SharedTask, n_envs: int = 1, seed: int | None = None, normalize: bool = True,

@@ -8,6 +8,7 @@ import pytest
 from agents.deviators import (
     DeviationTask,
     Deviator,
+    PotentialShaping,
     ResidualAction,
     evaluate_deviator,
     evaluate_policy_deviation,
@@ -63,16 +64,34 @@ def test_off_policy_algorithms_run(algo):
     assert ev.n_episodes == 3 and np.all(np.isfinite(ev.gain))
 
 
-def test_residual_zero_correction_is_the_equilibrium():
-    env = TASK.make_env(dtype=np.float64)
+@pytest.mark.parametrize("base", ["feedback", "closed_loop", "nominal"])
+def test_residual_zero_correction_is_the_equilibrium(base):
+    env = DeviationTask(n_agents=3, steps=30, residual=base, shaping=False).make_env(dtype=np.float64)
     assert isinstance(env, ResidualAction)
-    for seed in (0, 1):
+    for seed in (0, 1, 2):
         env.reset(seed=seed)
         done = False
         while not done:
             _, _, term, trunc, info = env.step(np.zeros(2))
             done = term or trunc
-        assert info["deviator_cost"] == pytest.approx(info["equilibrium_cost"], rel=1e-12)
+        assert info["deviator_cost"] == pytest.approx(info["equilibrium_cost"], rel=1e-10)
+
+
+def test_potential_shaping_telescopes():
+    """Σ shaped rewards = −J_dev + min_j V_0^j(x_0), V from Equilibrium.cost_to_go (another code path)."""
+    env = DeviationTask(n_agents=3, steps=30, residual=None, shaping=True).make_env(dtype=np.float64)
+    assert isinstance(env, PotentialShaping)
+    rng = np.random.default_rng(0)
+    for seed in (0, 1):
+        env.reset(seed=seed)
+        base = env.unwrapped
+        v0 = base.equilibrium.cost_to_go(base.state[None]).min()
+        total, done = 0.0, False
+        while not done:
+            _, r, term, trunc, info = env.step(rng.uniform(-0.2, 0.2, size=2))
+            total += r
+            done = term or trunc
+        assert total == pytest.approx(-info["deviator_cost"] + v0, rel=1e-9, abs=1e-9)
 
 
 def test_policy_deviation_against_manual_joint_rollout():
@@ -99,3 +118,29 @@ def test_policy_deviation_against_manual_joint_rollout():
     J_eq = game.cost(*eq.rollout(X0))[d]
     assert ev.gain[0] == pytest.approx(J_eq - J, rel=1e-7, abs=1e-9)
     assert preset("paper_binary").n_agents > 0  # the preset the task names exists
+
+
+def test_tensorboard_and_progress_bar_switchable(tmp_path, monkeypatch):
+    import agents._sb3 as sb3
+
+    dev = train_deviator(TASK, "ppo", "test", seed=2, timesteps=256, tensorboard_log=str(tmp_path / "tb"),
+                         progress_bar=True)
+    assert any(p.name.startswith("events.out.tfevents") for p in (tmp_path / "tb").rglob("*"))
+    assert dev.timesteps >= 256
+    # without the optional packages: a warning, and training goes on without them
+    monkeypatch.setattr(sb3, "_available", lambda *mods: False)
+    with pytest.warns(UserWarning, match="tensorboard is not installed"):
+        assert sb3.tensorboard_log_dir(str(tmp_path / "tb2")) is None
+    with pytest.warns(UserWarning, match="progress bar disabled"):
+        assert sb3.progress_bar_enabled(True) is False
+
+
+def test_task_validation():
+    with pytest.raises(ValueError, match="n_agents"):
+        DeviationTask(n_agents=1)
+    with pytest.raises(ValueError, match="residual must be"):
+        DeviationTask(n_agents=2, residual="other")
+    with pytest.raises(ValueError, match="algo must be one of"):
+        train_deviator(TASK, "dqn", "test")
+    with pytest.raises(ValueError, match="unknown training profile"):
+        train_deviator(TASK, "ppo", "huge")

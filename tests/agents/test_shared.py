@@ -56,3 +56,27 @@ def test_shared_save_load_identical_actions(learner, tmp_path):
     X = np.random.default_rng(2).normal(0, 8, size=(16, 2))
     for k in (0, 50, 99):
         np.testing.assert_array_equal(back.policy().control(k, X), learner.policy().control(k, X))
+
+
+def test_shared_shaping_telescopes():
+    """Σ_k shaped rewards = −J_i + min_j V⁰_0(x_i0), V⁰ the q = 0 LQR cost by least squares (independent)."""
+    from tests.agents.test_policies import open_loop_lqr
+
+    task = SharedTask(n_agents=3, steps=20, shaping="no_social")
+    env = task.make_env()
+    env.reset(seed=4)
+    base = env.unwrapped
+    game = base.game
+    X0 = np.array(base.states)
+    rng = np.random.default_rng(1)
+    total = np.zeros(3)
+    X, U = [X0], []
+    while env.agents:
+        acts = {a: rng.uniform(-0.3, 0.3, size=2) for a in env.agents}
+        U.append(np.stack([task.action_scale * acts[a] for a in base.possible_agents]))
+        _, rew, _, _, _ = env.step(acts)
+        total += np.array([rew[a] for a in base.possible_agents])
+        X.append(np.array(base.states))
+    J = game.cost(np.stack(X), np.stack(U))
+    V0 = np.array([min(open_loop_lqr(game, x, p)[1] for p in game.targets) for x in X0])
+    np.testing.assert_allclose(total, -J + V0, rtol=1e-9, atol=1e-8)
