@@ -37,7 +37,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from equilibrium import Game
+from equilibrium import Game, NonuniformGame
+from equilibrium.nonuniform import NonuniformEquilibrium
 
 __all__ = [
     "LinearFeedbackPolicy",
@@ -71,6 +72,9 @@ class ObservationLayout:
         time_index: index of t = k / K.
         mean_start: index of x̄_1, or None if the mode has no realized mean.
         size: total length d of the observation vector.
+        n_types: length of the one-hot of the agent's type θ_i that a ``collective_choice_v0`` env of
+            a :class:`~equilibrium.NonuniformGame` with T > 1 types appends (0: no one-hot).
+        type_start: index of the one-hot's first entry (default: right after the other entries).
     """
 
     n: int
@@ -79,6 +83,8 @@ class ObservationLayout:
     time_index: int | None = None
     mean_start: int | None = None
     size: int | None = None
+    n_types: int = 0
+    type_start: int | None = None
 
     def __post_init__(self):
         for name in ("n", "steps"):
@@ -87,27 +93,42 @@ class ObservationLayout:
                 raise ValueError(f"{name} must be a positive integer, got {v!r}")
         if self.time_index is None:
             object.__setattr__(self, "time_index", self.state_start + self.n)
+        if not isinstance(self.n_types, int | np.integer) or isinstance(self.n_types, bool) or self.n_types < 0:
+            raise ValueError(f"n_types must be an integer >= 0, got {self.n_types!r}")
+        if self.n_types and self.type_start is None:
+            ends = [self.state_start + self.n, self.time_index + 1]
+            if self.mean_start is not None:
+                ends.append(self.mean_start + self.n)
+            base = max(ends) if self.size is None else self.size - self.n_types
+            object.__setattr__(self, "type_start", base)
         if self.size is None:
             ends = [self.state_start + self.n, self.time_index + 1]
             if self.mean_start is not None:
                 ends.append(self.mean_start + self.n)
+            if self.n_types:
+                ends.append(self.type_start + self.n_types)
             object.__setattr__(self, "size", max(ends))
 
     @classmethod
     def for_game(cls, game: Game) -> ObservationLayout:
-        """The minimal layout [x (n), t] of a game."""
-        return cls(n=game.n, steps=game.steps)
+        """The minimal layout [x (n), t] of a game (plus the type one-hot of a NonuniformGame with
+        T > 1 types: the env's ``local`` mode)."""
+        return cls(n=game.n, steps=game.steps, n_types=_one_hot_types(game))
 
     @classmethod
-    def for_mode(cls, mode: str, n: int, l: int, steps: int) -> ObservationLayout:
+    def for_mode(cls, mode: str, n: int, l: int, steps: int, n_types: int = 0) -> ObservationLayout:
         """The layout of an observation mode of ``collective_choice_v0`` (and the deviation env).
 
-        ``local`` (x, τ); ``mean`` (x, τ, x̄); ``paper`` (x, τ, z, λ); ``full`` (x, τ, x̄, z, λ, x̂).
+        ``local`` (x, τ); ``mean`` (x, τ, x̄); ``paper`` (x, τ, z, λ); ``full`` (x, τ, x̄, z, λ, x̂);
+        followed by ``n_types`` one-hot entries of the agent's type (nonuniform games, T > 1).
         """
         sizes = {"local": n + 1, "mean": 2 * n + 1, "paper": 2 * n + l + 1, "full": 4 * n + l + 1}
         if mode not in sizes:
             raise ValueError(f"mode must be one of {sorted(sizes)}, got {mode!r}")
         mean_start = n + 1 if mode in ("mean", "full") else None
+        if n_types:
+            return cls(n=n, steps=steps, state_start=0, time_index=n, mean_start=mean_start,
+                       size=sizes[mode] + n_types, n_types=n_types, type_start=sizes[mode])
         return cls(n=n, steps=steps, state_start=0, time_index=n, mean_start=mean_start, size=sizes[mode])
 
     @classmethod
@@ -115,7 +136,20 @@ class ObservationLayout:
         """The layout of an env that has ``game`` and ``observation_mode`` attributes (unwrapped)."""
         base = getattr(env, "unwrapped", env)
         game = base.game
-        return cls.for_mode(base.observation_mode, game.n, game.l, game.steps)
+        return cls.for_mode(base.observation_mode, game.n, game.l, game.steps, n_types=_one_hot_types(game))
+
+    def decode_types(self, obs) -> np.ndarray | None:
+        """``obs`` (N, d) → (N,) type indices θ_i read from the one-hot, or None if the layout has none."""
+        if not self.n_types:
+            return None
+        obs = np.asarray(obs)
+        if obs.ndim != 2 or obs.shape[1] != self.size:
+            raise ValueError(f"observations must have shape (N, {self.size}), got {obs.shape}")
+        H = np.asarray(obs[:, self.type_start:self.type_start + self.n_types], dtype=np.float64)
+        if not np.all((H == 0.0) | (H == 1.0)) or not np.all(H.sum(axis=1) == 1.0):
+            raise ValueError(f"observation entries {self.type_start}:{self.type_start + self.n_types} must be a "
+                             "one-hot of the agent's type")
+        return np.argmax(H, axis=1).astype(np.int64)
 
     def decode(self, obs) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
         """``obs`` (N, d) → k (N,) ints in 0…K, X (N, n) float64, x̄ (N, n) or None."""
@@ -130,15 +164,26 @@ class ObservationLayout:
             mean = np.asarray(obs[:, self.mean_start:self.mean_start + self.n], dtype=np.float64)
         return k, X, mean
 
-    def encode(self, k: int, X: np.ndarray, dtype=np.float64) -> np.ndarray:
-        """Minimal observations [x, t] (plus x̄_k if the layout has it) for a batch X (N, n)."""
+    def encode(self, k: int, X: np.ndarray, dtype=np.float64, agent_types=None) -> np.ndarray:
+        """Minimal observations [x, t] (plus x̄_k if the layout has it) for a batch X (N, n).
+
+        With a type one-hot in the layout, ``agent_types`` (N,) fills it (left zero if None).
+        """
         X = np.asarray(X, dtype=np.float64)
         obs = np.zeros((X.shape[0], self.size), dtype=dtype)
         obs[:, self.state_start:self.state_start + self.n] = X
         obs[:, self.time_index] = k / self.steps
         if self.mean_start is not None:
             obs[:, self.mean_start:self.mean_start + self.n] = X.mean(axis=0)
+        if self.n_types and agent_types is not None:
+            obs[:, self.type_start:self.type_start + self.n_types] = np.eye(self.n_types)[np.asarray(agent_types)]
         return obs
+
+
+def _one_hot_types(game) -> int:
+    """Number of one-hot type entries ``collective_choice_v0`` appends for ``game`` (T > 1 types)."""
+    n_types = int(getattr(game, "n_types", 1)) if isinstance(game, NonuniformGame) else 1
+    return n_types if n_types > 1 else 0
 
 
 # ---------------------------------------------------------------------------------------------
@@ -158,8 +203,8 @@ class Policy(ABC):
 
     def __init__(self, game: Game, layout: ObservationLayout | None = None,
                  action_low=None, action_high=None):
-        if not isinstance(game, Game):
-            raise TypeError(f"game must be an equilibrium.Game, got {type(game).__name__}")
+        if not isinstance(game, Game | NonuniformGame):
+            raise TypeError(f"game must be an equilibrium.Game or NonuniformGame, got {type(game).__name__}")
         self.game = game
         self.layout = ObservationLayout.for_game(game) if layout is None else layout
         if self.layout.n != game.n or self.layout.steps != game.steps:
@@ -349,14 +394,125 @@ class MFGPolicy(LinearFeedbackPolicy):
     :meth:`Equilibrium.choice`: ties to the lowest index, Assumption ``assum-rule``), then applies
     u_k = −K_k x_k − k_k^j (eq:ctr), the optimal tracking control of the anticipated mean path
     x̂ = y_λ. Identical, operation for operation, to :meth:`Equilibrium.rollout`.
+
+    Nonuniform equilibria (section 5, :class:`~equilibrium.nonuniform.NonuniformEquilibrium`): agent i
+    of type θ_i picks j = argmin_j V_j^{θ_i}(x_0) (eq:daeinit, ``eq.choice(X0, agent_types)``) and
+    applies u_k = −K_{j,k}^θ x_k − f_{j,k}^θ (eq:ctrinit, ``eq.control(k, X, choice, agent_types)``).
+    The types of a batch come, in this order, from the type one-hot of the observations (when the
+    layout has one: the env appends it for T > 1 types), from ``agent_types`` given here ((N,) ints,
+    the rows of :meth:`rollout` and of the PettingZoo dict), from the equilibrium's own
+    ``agent_types`` (Empirical populations, when the batch has the population's size), or are all 0 in
+    a single-type game. The mid-episode fallback uses V_{j,k}^θ(x) = ½xᵀΓ_{j,k}^θx + β_{j,k}^θᵀx + δ_{j,k}^θ.
     """
 
-    def __init__(self, eq, **kw):
+    def __init__(self, eq, agent_types=None, **kw):
         game = eq.game
         tr = eq.tracking
-        super().__init__(game, game.gains.K, tr.feedforward, game.gains.Gamma, tr.beta, tr.delta,
-                         chooser=eq.choice, **kw)
+        self.nonuniform = isinstance(eq, NonuniformEquilibrium)
+        if not self.nonuniform:
+            if agent_types is not None:
+                raise ValueError("agent_types needs a NonuniformEquilibrium (section 5); the equilibrium is a "
+                                 f"uniform {type(eq).__name__}")
+            super().__init__(game, game.gains.K, tr.feedforward, game.gains.Gamma, tr.beta, tr.delta,
+                             chooser=eq.choice, **kw)
+            self.equilibrium = eq
+            self.agent_types = None
+            return
+        Policy.__init__(self, game, **kw)
         self.equilibrium = eq
+        if agent_types is not None:
+            agent_types = np.asarray(agent_types)
+            agent_types = game.check_agent_types(agent_types, agent_types.shape[0] if agent_types.ndim else -1)
+        self.agent_types = agent_types
+        # per-type arrays (type axis first), see NonuniformTracking
+        self.gains, self.feedforward = tr.gain, tr.feedforward
+        self.Gamma, self.beta, self.delta = tr.Gamma, tr.beta, tr.delta
+        self._chooser = None
+        self._choice = None
+
+    # ------------------------------------------------------------------ nonuniform path
+    def types(self, N: int, agent_types=None) -> np.ndarray:
+        """(N,) type indices of a batch of N rows (see the class docstring for the order of sources)."""
+        if not self.nonuniform:
+            raise ValueError("types() needs a nonuniform equilibrium")
+        if agent_types is None:
+            agent_types = self.agent_types
+        if agent_types is None:
+            eq_types = self.equilibrium.agent_types
+            if eq_types is not None and eq_types.size == N:
+                agent_types = eq_types
+        return self.game.check_agent_types(agent_types, N)
+
+    def values(self, k, X: np.ndarray, agent_types=None) -> np.ndarray:
+        """(N, l) cost-to-go; nonuniform: V_{j,k}^{θ_i}(x_i) = ½xᵀΓ_{j,k}^θx + β_{j,k}^θᵀx + δ_{j,k}^θ."""
+        if not self.nonuniform:
+            return super().values(k, X)
+        X = np.asarray(X, dtype=float)
+        a = self.types(X.shape[0], agent_types)
+        k = _steps(k, X.shape[0], self.game.steps)
+        G, b, d = self.Gamma[a, k], self.beta[a, k], self.delta[a, k]   # (N, l, n, n), (N, l, n), (N, l)
+        return 0.5 * np.einsum("ni,njik,nk->nj", X, G, X) + np.einsum("nji,ni->nj", b, X) + d
+
+    def choice(self, k, X: np.ndarray, agent_types=None) -> np.ndarray:
+        """(N,) remembered targets; rows at k = 0 choose ``eq.choice(X0, types)``, unknown rows argmin V_k."""
+        if not self.nonuniform:
+            return super().choice(k, X)
+        X = np.asarray(X, dtype=float)
+        N = X.shape[0]
+        a = self.types(N, agent_types)
+        k = _steps(k, N, self.game.steps)
+        if self._choice is None or self._choice.shape != (N,):
+            self._choice = np.full(N, -1, dtype=np.int64)
+        start = np.broadcast_to(np.asarray(k) == 0, (N,))
+        if np.any(start):
+            self._choice[start] = self.equilibrium.choice(X[start], a[start])
+        unknown = self._choice < 0
+        if np.any(unknown):
+            kk = k if np.ndim(k) == 0 else k[unknown]
+            self._choice[unknown] = np.argmin(self.values(kk, X[unknown], a[unknown]), axis=1)
+        return self._choice
+
+    def control(self, k, X, agent_types=None) -> np.ndarray:
+        if not self.nonuniform:
+            return super().control(k, X)
+        X = np.asarray(X, dtype=float)
+        a = self.types(X.shape[0], agent_types)
+        j = self.choice(k, X, a)
+        k = _steps(k, X.shape[0], self.game.steps)
+        if np.ndim(k) == 0:
+            return self.equilibrium.control(min(k, self.game.steps - 1), X, j, a)
+        kc = np.minimum(k, self.game.steps - 1)
+        return -np.einsum("nmi,ni->nm", self.gains[a, kc, j], X) - self.feedforward[a, kc, j]
+
+    def act(self, obs) -> np.ndarray:
+        if not self.nonuniform:
+            return super().act(obs)
+        k, X, _ = self.layout.decode(obs)
+        U = self.control(_uniform(k), X, self.layout.decode_types(obs))
+        return self._clip(U)
+
+    def rollout(self, game=None, X0=None, agent_types=None) -> tuple[np.ndarray, np.ndarray]:
+        """As :meth:`Policy.rollout`; nonuniform: agent i has type ``agent_types[i]`` (default: :meth:`types`)
+        and moves by x_{k+1} = Ad_θ x + Bd_θ u (``NonuniformGame.step``)."""
+        if not self.nonuniform:
+            return super().rollout(game, X0)
+        game = self.game if game is None else game
+        if not isinstance(game, NonuniformGame):
+            raise TypeError(f"rollout game must be a NonuniformGame, got {type(game).__name__}")
+        if game.steps != self.game.steps or game.n != self.game.n or game.m != self.game.m:
+            raise ValueError("rollout game must have the policy game's steps, n and m")
+        X0 = game._check_states(X0)
+        a = self.types(X0.shape[0], agent_types)
+        game.check_agent_types(a, X0.shape[0])
+        self.reset()
+        K, N = game.steps, X0.shape[0]
+        X = np.empty((K + 1, N, game.n))
+        U = np.empty((K, N, game.m))
+        X[0] = X0
+        for k in range(K):
+            U[k] = self._clip(self.control(k, X[k], a))
+            X[k + 1] = game.step(X[k], U[k], a)
+        return X, U
 
 
 def no_social_game(game: Game) -> Game:
