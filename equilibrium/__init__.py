@@ -20,7 +20,7 @@ from .exploitability import (
 )
 from .fixed_points import NoFixedPointError, fixed_points, simplex_lattice
 from .game import Game, UncontrollableWarning, controllability_rank, zoh
-from .nonuniform import AgentType, NonuniformGame
+from .nonuniform import AgentType, NonuniformEquilibrium, NonuniformGame
 from .populations import Empirical, Gaussian, GaussianMixture
 from .result import Equilibria, Equilibrium
 from .riccati import MeanPathMap, RiccatiGains, TrackingSolution
@@ -41,6 +41,7 @@ __all__ = [
     "InterimEstimate",
     "MeanPathMap",
     "NoFixedPointError",
+    "NonuniformEquilibrium",
     "NonuniformGame",
     "RiccatiGains",
     "TrackingSolution",
