@@ -6,7 +6,7 @@ step of batch 256 through 256×256 networks per env step) only about 60 steps/s,
 with 64×64 networks and one gradient step per 4 env steps (``train_freq=16, gradient_steps=4``)
 run at roughly 7e2–9e2 steps/s. The profiles below use these affordable settings:
 
-* ``quick``: minutes per deviator (PPO 1e6 steps ≈ 3–4 min, SAC / TD3 4e4 steps ≈ 1–2 min);
+* ``quick``: minutes per deviator (PPO 1e6 steps ≈ 3–4 min, SAC / TD3 1e5 steps ≈ 3 min);
 * ``full``: tens of minutes per deviator (PPO 5e6 steps, SAC / TD3 4e5 steps);
 * ``test``: seconds, for the test-suite only (nothing is expected to be learned).
 
@@ -106,7 +106,7 @@ PROFILES: dict[str, TrainingProfile] = {
         shared_kwargs=_ppo(128, 128, 2, 3e-4, [32, 32])),
     "quick": TrainingProfile(
         name="quick",
-        timesteps={"ppo": 1_000_000, "sac": 40_000, "td3": 40_000},
+        timesteps={"ppo": 1_000_000, "sac": 100_000, "td3": 100_000},
         n_envs={"ppo": 8, "sac": 1, "td3": 1},
         algo_kwargs={"ppo": _ppo(512, 512, 10, 3e-4, [64, 64]),
                      "sac": _sac(lr=1e-3, buffer=200_000, starts=2000, net=[64, 64], tf=16, gs=4, batch=256),

@@ -133,25 +133,66 @@ def markdown(results: dict) -> str:
     return head + "\n\n" + "\n".join(lines) + "\n"
 
 
+def run_shared(n_agents=(4,), profile: str = "quick", seed: int = 0, eval_episodes: int = 50,
+               log=print, **task_kw) -> list[dict]:
+    """Parameter-sharing PPO (:mod:`agents.shared`) for each N: learned split, distance to x̂, ε."""
+    from .shared import SharedTask, evaluate_shared, train_shared
+
+    out = []
+    for N in n_agents:
+        task = SharedTask(n_agents=int(N), **task_kw)
+        learner = train_shared(task, profile, seed=seed)
+        res = evaluate_shared(learner, n_episodes=eval_episodes)
+        log(f"shared N={N}: {res.summary()}")
+        d = res.summary()
+        d["task"] = asdict(task)
+        out.append(d)
+    return out
+
+
+def markdown_shared(rows: list[dict]) -> str:
+    lines = ["| N | learned split | MFG split (closest eq.) | RMS / max distance of x̄ to x̂ | ε of the learned "
+             "behaviour (mean over agents) | ε of the MFG policy | mean cost learned / MFG | agent-steps | wall "
+             "time (s) |",
+             "|---:|---|---|---:|---:|---:|---:|---:|---:|"]
+    for r in rows:
+        split = "(" + ", ".join(f"{v:.2f}" for v in r["learned_split"]) + ")"
+        msplit = "(" + ", ".join(f"{v:.2f}" for v in r["mfg_split"]) + ")"
+        eps = _pm(r["exploitability_mean"], r["exploitability_ci_low"], r["exploitability_ci_high"])
+        lines.append(f"| {r['n_agents']} | {split} | {msplit} | {_fmt(r['mean_path_rms'])} / {_fmt(r['mean_path_max'])}"
+                     f" | {eps} | {_fmt(r['mfg_exploitability_mean'])} | {_fmt(r['learned_cost_mean'])} / "
+                     f"{_fmt(r['mfg_cost_mean'])} | {int(r['timesteps']):,} | {r['wall_time']:.0f} |")
+    return "\n".join(lines) + "\n"
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m agents.rl_table", description=__doc__.split("\n\n")[0])
     ap.add_argument("--profile", default="quick", help="training profile: test, quick, full")
     ap.add_argument("--n-agents", type=int, nargs="+", default=[2, 5, 10])
-    ap.add_argument("--methods", nargs="+", default=["ppo", "ppo_residual", "sac", "sac_residual"],
+    ap.add_argument("--methods", nargs="+", default=["ppo", "ppo_residual", "sac_residual"],
                     help=f"deviators, among {sorted(METHODS)}")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--eval-episodes", type=int, default=None)
     ap.add_argument("--preset", default="paper_binary")
     ap.add_argument("--observation", default=DeviationTask.observation)
+    ap.add_argument("--shared-n-agents", type=int, nargs="*", default=[],
+                    help="also train parameter-sharing PPO for these N (e.g. 4)")
+    ap.add_argument("--no-deviators", action="store_true", help="skip the deviator table")
     ap.add_argument("--out", default=None, help="Markdown file to write the table to")
     ap.add_argument("--json", default=None, help="JSON file for the full results")
     args = ap.parse_args(argv)
     task = DeviationTask(n_agents=2, preset=args.preset, observation=args.observation)
     t0 = time.perf_counter()
-    res = run(args.n_agents, args.methods, args.profile, args.seed, args.eval_episodes, task=task,
-              log=lambda s: print(s, flush=True))
+    log = lambda s: print(s, flush=True)  # noqa: E731
+    res = {"rows": [], "task": asdict(task)}
+    table = ""
+    if not args.no_deviators:
+        res = run(args.n_agents, args.methods, args.profile, args.seed, args.eval_episodes, task=task, log=log)
+        table = markdown(res)
+    if args.shared_n_agents:
+        res["shared"] = run_shared(args.shared_n_agents, args.profile, args.seed, log=log)
+        table += "\nParameter-sharing PPO (all N agents learn one policy):\n\n" + markdown_shared(res["shared"])
     res["total_wall_time"] = time.perf_counter() - t0
-    table = markdown(res)
     print(table)
     if args.out:
         Path(args.out).parent.mkdir(parents=True, exist_ok=True)
