@@ -66,6 +66,27 @@ feedback (residual); all with the policy-invariant potential-based shaping of
 :class:`~agents.deviators.PotentialShaping`."""
 
 
+def same_target_part(task: DeviationTask, n_episodes: int, eval_seed: int) -> float:
+    """Mean over the evaluation episodes of J_eq − min over controls *with the equilibrium target kept*.
+
+    The part of the exact gain available without switching targets (the ceiling of a deviator that
+    only corrects the equilibrium's trajectory towards its own target), from the oracle's per-target
+    costs (``target_costs``).
+    """
+    from equilibrium import best_responses
+
+    env = replace(task, residual=None, shaping=False, features=False).make_env(dtype=np.float64)
+    base = env.unwrapped
+    vals = []
+    for e in range(int(n_episodes)):
+        env.reset(seed=eval_seed + e)
+        d, c = base.deviator, base._episode["equilibrium_target"]
+        X, U = base._episode["X"], base._episode["U"]
+        r = best_responses(base.game, trajectories=(X, U), agents=[d])
+        vals.append(r.equilibrium_cost[0] - r.target_costs[0, c])
+    return float(np.mean(vals))
+
+
 def run(n_agents=(2, 5, 10), methods=("ppo", "sac"), profile: str = "quick", seed: int = 0,
         eval_episodes: int | None = None, eval_seed: int = 10**6, task: DeviationTask | None = None,
         log=print) -> dict:
@@ -82,8 +103,9 @@ def run(n_agents=(2, 5, 10), methods=("ppo", "sac"), profile: str = "quick", see
         ref = evaluate_policy_deviation(NoSocialPolicy(t_ref.game()), t_ref, n_episodes=E, eval_seed=eval_seed,
                                         label=f"no-social N={N}")
         log(f"N={N}: exact mean eps {ref.exact_gain_mean:.4g}; no-social deviator: {ref}")
+        same = same_target_part(t_ref, E, eval_seed)
         entry = {"n_agents": int(N), "exact": {"mean": ref.exact_gain_mean, "ci_low": ref.exact_gain_ci_low,
-                                               "ci_high": ref.exact_gain_ci_high,
+                                               "ci_high": ref.exact_gain_ci_high, "same_target": same,
                                                "exact_switch_rate": ref.extra["exact_switch_rate"]},
                  "no_social": ref.summary(), "methods": {}}
         for name in methods:
@@ -106,12 +128,14 @@ def run(n_agents=(2, 5, 10), methods=("ppo", "sac"), profile: str = "quick", see
 
 def markdown(results: dict) -> str:
     """The Markdown table of :func:`run`'s results (one line per N and deviator)."""
-    lines = ["| N | exact mean ε | deviator | gain | recovery share | switch rate (exact) | training steps "
-             "| wall time (s) |",
+    lines = ["| N | exact mean ε (same-target part) | deviator | gain | recovery share | switch rate (exact) "
+             "| training steps | wall time (s) |",
              "|---:|---:|---|---:|---:|---:|---:|---:|"]
     for row in results["rows"]:
         ex = row["exact"]
         exact = _pm(ex["mean"], ex["ci_low"], ex["ci_high"])
+        if "same_target" in ex:
+            exact += f" ({_fmt(ex['same_target'])})"
         ns = row["no_social"]
         lines.append(f"| {row['n_agents']} | {exact} | no-social policy (q = 0 LQR, no learning) | "
                      f"{_pm(ns['gain_mean'], ns['gain_ci_low'], ns['gain_ci_high'])} | "
@@ -128,8 +152,10 @@ def markdown(results: dict) -> str:
             f"observation `{task['observation']}`, {results['eval_episodes']} paired evaluation episodes (seeds "
             f"{results['eval_seed']}…, the same for every deviator), training seed {results['seed']}. "
             "± are 95 % half-widths (paired t-interval for the gain, delta method for the recovery share "
-            "= mean gain / mean exact gain). Switch rate: fraction of episodes in which the deviator ends "
-            "nearest another target than its equilibrium one (in parentheses: the exact best response).")
+            "= mean gain / mean exact gain). Same-target part: the mean gain available without switching "
+            "targets (the exact best response constrained to the equilibrium target). Switch rate: "
+            "fraction of episodes in which the deviator ends nearest another target than its equilibrium "
+            "one (in parentheses: the exact best response).")
     return head + "\n\n" + "\n".join(lines) + "\n"
 
 

@@ -21,3 +21,5 @@ def test_rl_table_tiny(tmp_path):
     for key in ("gain_mean", "gain_ci_low", "gain_ci_high", "recovery", "timesteps", "wall_time"):
         assert key in s
     assert s["exact_gain_mean"] == row["exact"]["mean"]  # the same evaluation episodes (paired)
+    # keeping the equilibrium target can only gain less than the unconstrained best response
+    assert -1e-9 <= row["exact"]["same_target"] <= row["exact"]["mean"] + 1e-9
