@@ -220,6 +220,10 @@ class DeviationTask:
             (:class:`PotentialShaping`; policy-invariant, only the learning signal changes).
         features: append the equilibrium feedback towards every target to the observation
             (:class:`EquilibriumFeatures`).
+        target_options: the learner's action is the target to head for, chosen once at k = 0, the
+            equilibrium's tracking law towards it then steering to the horizon
+            (:class:`~agents.target_options.TargetOptions`, ``Discrete(l)``, one decision per episode;
+            PPO only). Needs ``residual=None``, ``shaping=False`` and ``features=False``.
     """
 
     n_agents: int
@@ -235,6 +239,7 @@ class DeviationTask:
     x0_seed: int = 0
     shaping: bool = True
     features: bool = False
+    target_options: bool = False
 
     def __post_init__(self):
         if isinstance(self.n_agents, bool) or not isinstance(self.n_agents, int) or self.n_agents < 2:
@@ -248,6 +253,10 @@ class DeviationTask:
             raise ValueError(f"action_scale must be None or > 0, got {self.action_scale!r}")
         if not (isinstance(self.residual_scale, int | float) and self.residual_scale > 0):
             raise ValueError(f"residual_scale must be > 0, got {self.residual_scale!r}")
+        if self.target_options and (self.residual is not None or self.shaping or self.features):
+            raise ValueError("target_options=True replaces the per-step action: it needs residual=None, "
+                             f"shaping=False and features=False, got residual={self.residual!r}, "
+                             f"shaping={self.shaping!r}, features={self.features!r}")
 
     def game(self):
         from equilibrium.presets import preset as get_preset
@@ -255,16 +264,27 @@ class DeviationTask:
         p = get_preset(self.preset)
         return p.game() if self.steps is None else p.game(steps=self.steps)
 
-    def make_env(self, *, residual: bool = True, dtype=np.float32) -> gym.Env:
-        """A fresh deviation env, wrapped in :class:`ResidualAction` if the task is residual (and
-        ``residual`` is not False)."""
+    def make_env(self, *, learner_action: bool = True, dtype=np.float32, oracle: bool = True) -> gym.Env:
+        """A fresh deviation env with the task's wrappers.
+
+        ``learner_action``: wrap the env's action in the learner's form (:class:`ResidualAction` for a
+        residual task, :class:`~agents.target_options.TargetOptions` for ``target_options``); False gives
+        the env's own scaled control as the action (for playing a :class:`~agents.policies.Policy`).
+        ``oracle``: compute the exact best response of every episode (off for training envs, see
+        ``envs.deviation``).
+        """
         from envs.deviation import CollectiveChoiceDeviationEnv
 
         env = CollectiveChoiceDeviationEnv(
             self.n_agents, game=self.game(), population=_population(self.preset),
             initial_states=self.initial_states, x0_seed=self.x0_seed, deviator=self.deviator,
-            selection=self.selection, observation=self.observation, dtype=dtype, action_scale=self.action_scale)
-        if residual and self.residual is not None:
+            selection=self.selection, observation=self.observation, dtype=dtype, action_scale=self.action_scale,
+            oracle=oracle)
+        if learner_action and self.target_options:
+            from .target_options import TargetOptions
+
+            return TargetOptions(env)
+        if learner_action and self.residual is not None:
             env = ResidualAction(env, self.residual_scale, base=self.residual)
         if self.features:
             env = EquilibriumFeatures(env)
@@ -283,6 +303,8 @@ def make_vec_env(task: DeviationTask, n_envs: int, seed: int | None, *, normaliz
                  norm_reward: bool = True, reward_scale: float = 1.0, gamma: float = 1.0, env=None):
     """DummyVecEnv of ``n_envs`` deviation envs (Monitor-wrapped), seeded seed, seed+1, …, + VecNormalize.
 
+    The envs are built without the ε oracle (``oracle=False``): training needs only the rewards.
+
     Rewards are multiplied by ``reward_scale`` (after the Monitor, which records the true returns);
     VecNormalize normalizes observations and, with ``norm_reward``, rewards. ``env``: an optional
     already-built env reused as the first one (the equilibria of the task are computed once per env).
@@ -292,7 +314,7 @@ def make_vec_env(task: DeviationTask, n_envs: int, seed: int | None, *, normaliz
 
     def factory(i):
         def make():
-            e = Monitor(env if (env is not None and i == 0) else task.make_env())
+            e = Monitor(env if (env is not None and i == 0) else task.make_env(oracle=False))
             if reward_scale != 1.0:
                 e = gym.wrappers.TransformReward(e, lambda r: reward_scale * r)
             return e
@@ -383,19 +405,23 @@ def train_deviator(task: DeviationTask, algo: str = "ppo", profile: str | Traini
     """
     algo = str(algo).lower()
     cls = _sb3.algorithm_class(algo)
+    if task.target_options and algo != "ppo":
+        raise ValueError(f"target_options has a discrete action (Discrete(l)): use algo='ppo' ({algo!r} needs "
+                         "continuous actions)")
+    key = budget_key(task, algo)
     prof = get_profile(profile)
     _sb3.configure_torch(torch_threads)
-    kw = prof.kwargs(algo)
+    kw = prof.kwargs(key)
     gamma = kw.get("gamma", 1.0)
-    venv = make_vec_env(task, prof.n_envs[algo], seed, gamma=gamma, norm_reward=prof.norm_reward.get(algo, True),
-                        reward_scale=prof.reward_scale.get(algo, 1.0))
+    venv = make_vec_env(task, prof.n_envs[key], seed, gamma=gamma, norm_reward=prof.norm_reward.get(key, True),
+                        reward_scale=prof.reward_scale.get(key, 1.0))
     if algo == "td3" and "action_noise" not in kw:
         from stable_baselines3.common.noise import NormalActionNoise
 
         m = venv.action_space.shape[0]
         kw["action_noise"] = NormalActionNoise(np.zeros(m), kw.pop("noise_std", 0.1) * np.ones(m))
     kw.pop("noise_std", None)
-    total = int(prof.timesteps[algo] if timesteps is None else timesteps)
+    total = int(prof.timesteps[key] if timesteps is None else timesteps)
     model = cls("MlpPolicy", venv, seed=seed, verbose=verbose, device="cpu",
                 tensorboard_log=_sb3.tensorboard_log_dir(tensorboard_log), **kw)
     t0 = time.perf_counter()
@@ -404,8 +430,17 @@ def train_deviator(task: DeviationTask, algo: str = "ppo", profile: str | Traini
     wall = time.perf_counter() - t0
     venv.training = False
     venv.norm_reward = False
+    extra = {}
+    if task.target_options:  # one learner step = one decision = one K-step episode
+        extra["env_steps"] = int(model.num_timesteps) * int(venv.get_attr("unwrapped")[0].game.steps)
     return Deviator(task=task, algo=algo, model=model, vecnorm=venv, seed=seed, timesteps=int(model.num_timesteps),
-                    wall_time=wall, profile=prof.name)
+                    wall_time=wall, profile=prof.name, extra=extra)
+
+
+def budget_key(task: DeviationTask, algo: str) -> str:
+    """The profile entry of ``algo`` on ``task``: "ppo_options" for target options (one step = one
+    decision = one K-step episode, budgets counted in decisions), else ``algo``."""
+    return f"{algo}_options" if task.target_options else algo
 
 
 def _run_episodes(act, env, n_episodes: int, seed: int):
@@ -450,7 +485,8 @@ def evaluate_deviator(deviator: Deviator, n_episodes: int | None = None, eval_se
     extra = {"algo": deviator.algo, "n_agents": deviator.task.n_agents, "timesteps": deviator.timesteps,
              "wall_time": deviator.wall_time, "seed": deviator.seed, "profile": deviator.profile,
              "residual": deviator.task.residual, "observation": deviator.task.observation,
-             "initial_states": deviator.task.initial_states}
+             "initial_states": deviator.task.initial_states, "target_options": deviator.task.target_options,
+             **deviator.extra}
     return _paired(finals, f"{deviator.algo} N={deviator.task.n_agents}", extra, eval_seed)
 
 
@@ -461,7 +497,7 @@ def evaluate_policy_deviation(policy, task: DeviationTask, n_episodes: int = 100
     The policy's physical control for the deviator's (state, step) is mapped to the env's scaled
     action u / b (b = ``action_scale``), in the env without the residual wrapper.
     """
-    env = task.make_env(residual=False, dtype=np.float64)
+    env = task.make_env(learner_action=False, dtype=np.float64)
     base = env.unwrapped
     if hasattr(policy, "reset"):
         policy.reset()

@@ -6,8 +6,9 @@ step of batch 256 through 256×256 networks per env step) only about 60 steps/s,
 with 64×64 networks and one gradient step per 4 env steps (``train_freq=16, gradient_steps=4``)
 run at roughly 7e2–9e2 steps/s. The profiles below use these affordable settings:
 
-* ``quick``: minutes per deviator (PPO 1e6 steps ≈ 3–4 min, SAC / TD3 1e5 steps ≈ 3 min);
-* ``full``: tens of minutes per deviator (PPO 5e6 steps, SAC / TD3 4e5 steps);
+* ``quick``: minutes per deviator (PPO 1e6 steps ≈ 3–4 min, SAC / TD3 1e5 steps ≈ 3 min, PPO over
+  target options 2e4 decisions ≈ 6 min: each decision is a whole K-step episode, ≈ 19 ms at K = 100);
+* ``full``: tens of minutes per deviator (PPO 5e6 steps, SAC / TD3 4e5 steps, target options 2e5 decisions);
 * ``test``: seconds, for the test-suite only (nothing is expected to be learned).
 
 All algorithms use γ = 1: the game has a finite horizon K with the normalized time in the
@@ -28,7 +29,8 @@ class TrainingProfile:
 
     Attributes:
         name: registry key.
-        timesteps: env steps per algorithm, e.g. {"ppo": 2e5, "sac": 4e4, "td3": 4e4}.
+        timesteps: env steps per algorithm, e.g. {"ppo": 2e5, "sac": 4e4, "td3": 4e4}; the entry
+            "ppo_options" (PPO over :mod:`agents.target_options`) counts decisions (episodes).
         n_envs: parallel envs (DummyVecEnv) per algorithm.
         algo_kwargs: keyword arguments of the SB3 constructors, per algorithm (``policy_kwargs``
             included).
@@ -83,6 +85,13 @@ def _ppo(n_steps: int, batch: int, epochs: int, lr: float, net: list[int]) -> di
                 policy_kwargs=dict(net_arch=dict(pi=net, vf=net), log_std_init=-1.5))
 
 
+def _ppo_options(n_steps: int, batch: int, epochs: int, lr: float, net: list[int], ent: float) -> dict:
+    """PPO for one-decision episodes (agents.target_options): the advantage is R − V(s_0) (λ = 1)."""
+    return dict(n_steps=n_steps, batch_size=batch, n_epochs=epochs, learning_rate=lr, gamma=1.0,
+                gae_lambda=1.0, clip_range=0.2, ent_coef=ent, max_grad_norm=0.5,
+                policy_kwargs=dict(net_arch=dict(pi=net, vf=net)))
+
+
 def _off(lr: float, buffer: int, starts: int, net: list[int], tf: int, gs: int, batch: int) -> dict:
     return dict(learning_rate=lr, buffer_size=buffer, learning_starts=starts, batch_size=batch, gamma=1.0,
                 tau=0.01, train_freq=tf, gradient_steps=gs, policy_kwargs=dict(net_arch=net))
@@ -97,27 +106,30 @@ def _sac(**kw) -> dict:
 PROFILES: dict[str, TrainingProfile] = {
     "test": TrainingProfile(
         name="test",
-        timesteps={"ppo": 2048, "sac": 600, "td3": 600},
-        n_envs={"ppo": 2, "sac": 1, "td3": 1},
+        timesteps={"ppo": 2048, "sac": 600, "td3": 600, "ppo_options": 64},
+        n_envs={"ppo": 2, "sac": 1, "td3": 1, "ppo_options": 2},
         algo_kwargs={"ppo": _ppo(256, 128, 2, 3e-4, [32, 32]),
+                     "ppo_options": _ppo_options(16, 32, 2, 3e-4, [32, 32], ent=0.0),
                      "sac": _sac(lr=1e-3, buffer=10_000, starts=200, net=[32, 32], tf=16, gs=2, batch=64),
                      "td3": _off(lr=1e-3, buffer=10_000, starts=200, net=[32, 32], tf=16, gs=2, batch=64)},
         eval_episodes=8, shared_timesteps=2048, shared_n_envs=1,
         shared_kwargs=_ppo(128, 128, 2, 3e-4, [32, 32])),
     "quick": TrainingProfile(
         name="quick",
-        timesteps={"ppo": 1_000_000, "sac": 100_000, "td3": 100_000},
-        n_envs={"ppo": 8, "sac": 1, "td3": 1},
+        timesteps={"ppo": 1_000_000, "sac": 100_000, "td3": 100_000, "ppo_options": 20_000},
+        n_envs={"ppo": 8, "sac": 1, "td3": 1, "ppo_options": 8},
         algo_kwargs={"ppo": _ppo(512, 512, 10, 3e-4, [64, 64]),
+                     "ppo_options": _ppo_options(64, 128, 10, 3e-4, [64, 64], ent=0.0),
                      "sac": _sac(lr=1e-3, buffer=200_000, starts=2000, net=[64, 64], tf=16, gs=4, batch=256),
                      "td3": _off(lr=1e-3, buffer=200_000, starts=2000, net=[64, 64], tf=16, gs=4, batch=256)},
         eval_episodes=200, shared_timesteps=200_000, shared_n_envs=2,
         shared_kwargs=_ppo(256, 512, 10, 3e-4, [64, 64])),
     "full": TrainingProfile(
         name="full",
-        timesteps={"ppo": 5_000_000, "sac": 400_000, "td3": 400_000},
-        n_envs={"ppo": 8, "sac": 1, "td3": 1},
+        timesteps={"ppo": 5_000_000, "sac": 400_000, "td3": 400_000, "ppo_options": 200_000},
+        n_envs={"ppo": 8, "sac": 1, "td3": 1, "ppo_options": 8},
         algo_kwargs={"ppo": _ppo(1024, 1024, 10, 3e-4, [128, 128]),
+                     "ppo_options": _ppo_options(128, 256, 10, 3e-4, [128, 128], ent=0.0),
                      "sac": _sac(lr=3e-4, buffer=1_000_000, starts=5000, net=[128, 128], tf=16, gs=4, batch=256),
                      "td3": _off(lr=3e-4, buffer=1_000_000, starts=5000, net=[128, 128], tf=16, gs=4, batch=256)},
         eval_episodes=1000, shared_timesteps=2_000_000, shared_n_envs=4,

@@ -31,6 +31,7 @@ import numpy as np
 from .deviators import DeviationTask, evaluate_deviator, evaluate_policy_deviation, train_deviator
 from .policies import NoSocialPolicy
 from .profiles import profile as get_profile
+from .target_options import switching_ceiling
 
 
 def _fmt(x: float, digits: int = 3) -> str:
@@ -57,13 +58,16 @@ METHODS: dict[str, tuple[str, dict]] = {
     "sac": ("sac", {"residual": None, "action_scale": 50.0, "shaping": True, "features": True}),
     "sac_residual": ("sac", {"residual": "closed_loop", "residual_scale": 0.1, "shaping": True}),
     "td3_residual": ("td3", {"residual": "closed_loop", "residual_scale": 0.1, "shaping": True}),
+    "ppo_options": ("ppo", {"target_options": True, "residual": None, "shaping": False, "features": False}),
 }
 """The deviators of the table: PPO / SAC learning the whole control (from scratch, actions in
 ±50 physical units, which covers every equilibrium and best-response control of paper_binary, with
 the equilibrium feedback towards each target as extra observation features,
 :class:`~agents.deviators.EquilibriumFeatures`) or a correction to the equilibrium's closed-loop
 feedback (residual); all with the policy-invariant potential-based shaping of
-:class:`~agents.deviators.PotentialShaping`."""
+:class:`~agents.deviators.PotentialShaping`; and PPO choosing, once per episode, which target's
+equilibrium tracking law to follow (``ppo_options``, :mod:`agents.target_options`; its training steps
+are decisions, each one K-step episode)."""
 
 
 def same_target_part(task: DeviationTask, n_episodes: int, eval_seed: int) -> float:
@@ -75,14 +79,13 @@ def same_target_part(task: DeviationTask, n_episodes: int, eval_seed: int) -> fl
     """
     from equilibrium import best_responses
 
-    env = replace(task, residual=None, shaping=False, features=False).make_env(dtype=np.float64)
+    env = replace(task, residual=None, shaping=False, features=False, target_options=False).make_env(dtype=np.float64)
     base = env.unwrapped
     vals = []
     for e in range(int(n_episodes)):
-        env.reset(seed=eval_seed + e)
-        d, c = base.deviator, base._episode["equilibrium_target"]
-        X, U = base._episode["X"], base._episode["U"]
-        r = best_responses(base.game, trajectories=(X, U), agents=[d])
+        _, info = env.reset(seed=eval_seed + e)
+        d, c = base.deviator, info["equilibrium_target"]
+        r = best_responses(base.game, trajectories=base.trajectories, agents=[d])
         vals.append(r.equilibrium_cost[0] - r.target_costs[0, c])
     return float(np.mean(vals))
 
@@ -104,9 +107,13 @@ def run(n_agents=(2, 5, 10), methods=("ppo", "sac"), profile: str = "quick", see
                                         label=f"no-social N={N}")
         log(f"N={N}: exact mean eps {ref.exact_gain_mean:.4g}; no-social deviator: {ref}")
         same = same_target_part(t_ref, E, eval_seed)
+        plain = replace(t_ref, residual=None, shaping=False, features=False, target_options=False)
+        ceiling = switching_ceiling(plain.make_env(dtype=np.float64), E, eval_seed)
+        log(f"N={N}: switching ceiling (cheapest target option every episode) {ceiling}")
         entry = {"n_agents": int(N), "exact": {"mean": ref.exact_gain_mean, "ci_low": ref.exact_gain_ci_low,
                                                "ci_high": ref.exact_gain_ci_high, "same_target": same,
-                                               "exact_switch_rate": ref.extra["exact_switch_rate"]},
+                                               "exact_switch_rate": ref.extra["exact_switch_rate"],
+                                               "switching_ceiling": ceiling},
                  "no_social": ref.summary(), "methods": {}}
         for name in methods:
             algo, over = METHODS[name]
@@ -141,11 +148,19 @@ def markdown(results: dict) -> str:
                      f"{_pm(ns['gain_mean'], ns['gain_ci_low'], ns['gain_ci_high'])} | "
                      f"{_pm(ns['recovery'], ns['recovery_ci_low'], ns['recovery_ci_high'])} | "
                      f"{ns['switch_rate']:.2f} ({ns['exact_switch_rate']:.2f}) | – | – |")
+        ceil = ex.get("switching_ceiling")
+        if ceil is not None:
+            lines.append(f"| {row['n_agents']} | {exact} | switching ceiling (cheapest target option, no learning) | "
+                         f"{_fmt(ceil['gain'])} | {_fmt(ceil['share'])} | {ceil['switch_rate']:.2f} "
+                         f"({ns['exact_switch_rate']:.2f}) | – | – |")
         for name, s in row["methods"].items():
             gain = _pm(s["gain_mean"], s["gain_ci_low"], s["gain_ci_high"])
+            steps = f"{int(s['timesteps']):,}"
+            if "env_steps" in s:
+                steps = f"{steps} decisions ({int(s['env_steps']):,} env steps)"
             lines.append(f"| {row['n_agents']} | {exact} | {name} | {gain}"
                          f" | {_pm(s['recovery'], s['recovery_ci_low'], s['recovery_ci_high'])} | "
-                         f"{s['switch_rate']:.2f} ({s['exact_switch_rate']:.2f}) | {int(s['timesteps']):,} | "
+                         f"{s['switch_rate']:.2f} ({s['exact_switch_rate']:.2f}) | {steps} | "
                          f"{s['wall_time']:.0f} |")
     task = results["task"]
     head = (f"Profile `{results['profile']}`, preset `{task['preset']}`, initial states `{task['initial_states']}`, "
@@ -153,9 +168,11 @@ def markdown(results: dict) -> str:
             f"{results['eval_seed']}…, the same for every deviator), training seed {results['seed']}. "
             "± are 95 % half-widths (paired t-interval for the gain, delta method for the recovery share "
             "= mean gain / mean exact gain). Same-target part: the mean gain available without switching "
-            "targets (the exact best response constrained to the equilibrium target). Switch rate: "
-            "fraction of episodes in which the deviator ends nearest another target than its equilibrium "
-            "one (in parentheses: the exact best response).")
+            "targets (the exact best response constrained to the equilibrium target). Switching ceiling: "
+            "the gain of picking, in every episode, the cheapest target option (the equilibrium's tracking "
+            "law towards one target, kept for the whole episode), the best a `ppo_options` deviator can do. "
+            "Switch rate: fraction of episodes in which the deviator ends nearest another target than its "
+            "equilibrium one (in parentheses: the exact best response).")
     return head + "\n\n" + "\n".join(lines) + "\n"
 
 
@@ -195,7 +212,7 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m agents.rl_table", description=__doc__.split("\n\n")[0])
     ap.add_argument("--profile", default="quick", help="training profile: test, quick, full")
     ap.add_argument("--n-agents", type=int, nargs="+", default=[2, 5, 10])
-    ap.add_argument("--methods", nargs="+", default=["ppo", "ppo_residual", "sac_residual"],
+    ap.add_argument("--methods", nargs="+", default=["ppo", "ppo_residual", "sac_residual", "ppo_options"],
                     help=f"deviators, among {sorted(METHODS)}")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--eval-episodes", type=int, default=None)

@@ -71,6 +71,11 @@ The final step's info (and, where already known, the reset info) also has:
 * ``exact_gain`` = equilibrium_cost − best_response_cost = ε_d ≥ 0; ``gain`` = equilibrium_cost −
   deviator_cost (final step only); ``recovery`` = gain / exact_gain (NaN if exact_gain = 0).
 
+With ``oracle=False`` the three oracle keys (``best_response_target``, ``best_response_cost``,
+``exact_gain``) and ``recovery`` are absent and :func:`equilibrium.best_responses` is not called at
+reset: for training envs, where the oracle's backward sweep (O(K) small products, about 9 ms per
+episode at K = 100) would cost as much as the episode's steps. ``best_response_actions()`` still works.
+
 ## Starting State
 
 ``initial_states="resample"`` (section 4, default for distributions): at every reset X0 is drawn
@@ -96,7 +101,7 @@ CollectiveChoiceDeviationEnv(n_agents=None, *, game=None, preset=None, populatio
                              initial_states=None, X0=None, x0_seed=0, deviator=None,
                              equilibrium=None, selection=0, others=None, observation="local",
                              action_scale=None, dtype=np.float32, render_mode=None,
-                             agent_types=None, deviator_type=None)
+                             agent_types=None, deviator_type=None, oracle=True)
 ```
 
 * ``n_agents``: N ≥ 2 (default the preset's, or ``len(X0)``).
@@ -114,6 +119,7 @@ CollectiveChoiceDeviationEnv(n_agents=None, *, game=None, preset=None, populatio
   first-order (see :mod:`equilibrium.exploitability`).
 * ``observation``: a mode of the table; ``action_scale``: (m,) or scalar b; ``dtype``: of the spaces.
 * ``agent_types``, ``deviator_type``: NonuniformGame only (Nonuniform populations).
+* ``oracle``: compute the exact best response of every episode at reset (Rewards; False for training).
 
 ## Nonuniform populations (paper section 5)
 
@@ -184,7 +190,7 @@ class CollectiveChoiceDeviationEnv(gym.Env):
                  x0_seed: int = 0, deviator: int | None = None, equilibrium: Equilibrium | None = None,
                  selection: int = 0, others=None, observation: str = "local", action_scale=None,
                  dtype=np.float32, render_mode: str | None = None, agent_types=None,
-                 deviator_type: int | None = None):
+                 deviator_type: int | None = None, oracle: bool = True):
         if render_mode is not None:
             raise ValueError(f"render_mode must be None (this env does not render), got {render_mode!r}")
         self.render_mode = None
@@ -271,6 +277,8 @@ class CollectiveChoiceDeviationEnv(gym.Env):
                                          f"= {deviator_type}")
         if observation not in MODES:
             raise ValueError(f"observation must be one of {MODES}, got {observation!r}")
+        if not isinstance(oracle, bool | np.bool_):
+            raise TypeError(f"oracle must be a bool, got {type(oracle).__name__}")
         dtype = np.dtype(dtype)
         if dtype not in (np.dtype(np.float32), np.dtype(np.float64)):
             raise ValueError(f"dtype must be float32 or float64, got {dtype}")
@@ -331,6 +339,7 @@ class CollectiveChoiceDeviationEnv(gym.Env):
         self.nonuniform = nonuniform
         self.agent_types = types_fixed
         self.fixed_deviator_type = deviator_type
+        self.oracle = bool(oracle)
         if nonuniform:  # one single-agent simulator per type (the deviator's dynamics and terminal weights)
             self._cores = [CollectiveChoiceCore(game, 1, types=TypeTable(game.Ad[t:t + 1], game.Bd[t:t + 1],
                                                                          game.M[t:t + 1]), check=False)
@@ -384,9 +393,12 @@ class CollectiveChoiceDeviationEnv(gym.Env):
             d = self._pick_deviator(d, types, drawn=False)
             if self._fixed_cache is None:
                 X, U = self._population_trajectories(self._X0_fixed, types)
-                res = best_responses(self.game, trajectories=(X, U), **self._types_kw(types))
-                self._fixed_cache = (X, U, X.sum(axis=1), res)
-            X, U, total, res = self._fixed_cache
+                res = (best_responses(self.game, trajectories=(X, U), **self._types_kw(types)) if self.oracle
+                       else None)
+                costs = (res.equilibrium_cost if res is not None
+                         else self.game.cost(X, U, mean=X.mean(axis=1), **self._types_kw(types)))
+                self._fixed_cache = (X, U, X.sum(axis=1), res, costs)
+            X, U, total, res, costs = self._fixed_cache
             row = d
         else:
             if self.nonuniform and "agent_types" in options:
@@ -405,7 +417,12 @@ class CollectiveChoiceDeviationEnv(gym.Env):
                     types[d] = self.fixed_deviator_type
             X, U = self._population_trajectories(X0, types)
             total = X.sum(axis=1)
-            res = best_responses(self.game, trajectories=(X, U), agents=[d], **self._types_kw(types))
+            if self.oracle:
+                res = best_responses(self.game, trajectories=(X, U), agents=[d], **self._types_kw(types))
+                costs = res.equilibrium_cost
+            else:  # J_d of the joint trajectory, as the oracle computes it (same arithmetic)
+                res = None
+                costs = self.game.cost(X[:, d:d + 1], U[:, d:d + 1], mean=X.mean(axis=1), **self._types_kw(types, d))
             row = 0
         others_sum = total - X[:, d]
         theta = int(types[d]) if self.nonuniform else 0
@@ -418,24 +435,27 @@ class CollectiveChoiceDeviationEnv(gym.Env):
             eq_target = int(self.equilibrium.choice(X[0, d:d + 1])[0])
         X0 = X[0]
         z0 = (X0.sum(axis=0) - X0[d]) / (N - 1)
-        self._episode = {
+        self._episode = ep = {
             "deviator": d, "X": X, "U": U, "others_sum": others_sum, "z0": z0,
             "equilibrium_target": eq_target,
-            "equilibrium_cost": float(res.equilibrium_cost[row]),
-            "best_response_cost": float(res.best_response_cost[row]),
-            "best_response_target": int(res.best_response_target[row]),
-            "exact_gain": float(res.eps[row]),
+            "equilibrium_cost": float(costs[row]),
             "cost": 0.0,
             "br_controls": None,
             "types": types,
             "deviator_type": theta,
         }
+        if res is not None:
+            ep.update(best_response_cost=float(res.best_response_cost[row]),
+                      best_response_target=int(res.best_response_target[row]), exact_gain=float(res.eps[row]))
         self._k = 0
         self._x = X0[d].copy()
         return self._observation(), self._summary(final=False)
 
-    def _types_kw(self, types) -> dict:
-        return {"agent_types": types} if self.nonuniform else {}
+    def _types_kw(self, types, d: int | None = None) -> dict:
+        """``agent_types=`` for NonuniformGame calls: of every agent, or of agent d only."""
+        if not self.nonuniform:
+            return {}
+        return {"agent_types": types if d is None else types[d:d + 1]}
 
     def _pick_deviator(self, d, types, drawn: bool) -> int:
         """The episode's deviator: d if given, else uniform over all agents. With ``deviator_type`` and
@@ -516,14 +536,15 @@ class CollectiveChoiceDeviationEnv(gym.Env):
     def _summary(self, final: bool) -> dict:
         ep = self._episode
         info = {k: ep[k] for k in ("deviator", "equilibrium_target", "best_response_target",
-                                   "equilibrium_cost", "best_response_cost", "exact_gain")}
+                                   "equilibrium_cost", "best_response_cost", "exact_gain") if k in ep}
         if self.nonuniform:
             info["deviator_type"] = ep["deviator_type"]
         if final:
             gain = ep["equilibrium_cost"] - ep["cost"]
             info["deviator_cost"] = ep["cost"]
             info["gain"] = gain
-            info["recovery"] = gain / ep["exact_gain"] if ep["exact_gain"] > 0 else float("nan")
+            if "exact_gain" in ep:
+                info["recovery"] = gain / ep["exact_gain"] if ep["exact_gain"] > 0 else float("nan")
             info["nearest_target"] = int(self.core.nearest_target(self._x[None])[0])
         return info
 
@@ -558,20 +579,42 @@ class CollectiveChoiceDeviationEnv(gym.Env):
 
     @property
     def k(self) -> int:
+        """The current step k (0 … K)."""
         return self._k
 
-    def equilibrium_action(self) -> np.ndarray:
+    @property
+    def trajectories(self) -> tuple[np.ndarray, np.ndarray]:
+        """(X (K+1, N, n), U (K, N, m)) float64, read-only: this episode's joint trajectories of the others'
+        policies, the deviator's column being its own path under its equilibrium (or ``others``) law;
+        the input of :func:`equilibrium.best_responses` (``trajectories=``)."""
+        ep = self._episode
+        if ep is None:
+            raise RuntimeError("call reset() first")
+        X, U = ep["X"].view(), ep["U"].view()
+        X.setflags(write=False)
+        U.setflags(write=False)
+        return X, U
+
+    def equilibrium_action(self, target: int | None = None) -> np.ndarray:
         """(m,) float64 action of the equilibrium law at the current state (eq:ctr), scaled to [−1, 1].
 
-        With ``others``, the deviator's action of that policy's precomputed trajectory at step k.
+        ``target=None``: the deviator's equilibrium law, u = −K_k x − k_k^c with c its equilibrium target
+        (with ``others``: the deviator's action of that policy's precomputed trajectory at step k).
+        ``target=j``: the equilibrium's tracking law towards p_j instead, u = −K_k x − k_k^j (the
+        optimal control of an agent heading to p_j against the anticipated mean x̂; eq:ctrinit with the
+        deviator's type in a NonuniformGame), whatever ``others`` is.
         """
         ep = self._episode
         if ep is None:
             raise RuntimeError("call reset() first")
+        if target is not None and (isinstance(target, bool) or not isinstance(target, int | np.integer)
+                                   or not 0 <= target < self.game.l):
+            raise ValueError(f"target must be None or an integer in [0, {self.game.l}), got {target!r}")
         k = min(self._k, self.game.steps - 1)
-        if self.others is None:
+        if self.others is None or target is not None:
+            j = ep["equilibrium_target"] if target is None else int(target)
             kw = {"agent_types": np.array([ep["deviator_type"]])} if self.nonuniform else {}
-            u = self.equilibrium.control(k, self._x[None], np.array([ep["equilibrium_target"]]), **kw)[0]
+            u = self.equilibrium.control(k, self._x[None], np.array([j]), **kw)[0]
         else:
             u = ep["U"][k, ep["deviator"]]
         return u / self.action_scale

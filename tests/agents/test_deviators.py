@@ -103,7 +103,7 @@ def test_policy_deviation_against_manual_joint_rollout():
                                     eval_seed=7)
     np.testing.assert_allclose(mfg.gain, 0.0, atol=1e-9)
     # rebuild episode 0 by hand: same seed → same X0 and deviator
-    env = TASK.make_env(residual=False, dtype=np.float64)
+    env = TASK.make_env(learner_action=False, dtype=np.float64)
     env.reset(seed=7)
     base = env.unwrapped
     d = base.deviator
