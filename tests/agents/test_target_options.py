@@ -144,3 +144,17 @@ def test_ppo_options_trains_end_to_end_and_round_trips(tmp_path):
     assert isinstance(env, TargetOptions)
     obs = np.stack([env.reset(seed=s)[0] for s in range(8)])
     np.testing.assert_array_equal(back.predict(obs), dev.predict(obs))
+
+
+def test_ppo_options_learns_to_switch_at_n2():
+    """The learning claim itself, on a shorter horizon (K = 30): 4096 decisions (≈ 30 s) of PPO over target
+    options recover at least half of the exact mean gain at N = 2 (measured 0.68–0.70 for seeds 0–3; the
+    switching ceiling of these episodes is ≈ 0.71), and no more than the ceiling."""
+    from agents.profiles import profile
+
+    dev = train_deviator(TASK, "ppo", profile("quick"), seed=1, timesteps=4096)
+    ev = evaluate_deviator(dev, n_episodes=100, eval_seed=10**6)
+    ceiling = switching_ceiling(TASK.make_env(learner_action=False), 100, 10**6)
+    assert ev.recovery >= 0.5, str(ev)
+    assert ev.gain_mean <= ceiling["gain"] + 1e-9
+    assert 0.0 < ev.extra["switch_rate"] < 0.5
