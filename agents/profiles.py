@@ -7,7 +7,7 @@ with 64×64 networks and one gradient step per 4 env steps (``train_freq=16, gra
 run at roughly 7e2–9e2 steps/s. The profiles below use these affordable settings:
 
 * ``quick``: minutes per deviator (PPO 1e6 steps ≈ 3–4 min, SAC / TD3 1e5 steps ≈ 3 min, PPO over
-  target options 2e4 decisions ≈ 6 min: each decision is a whole K-step episode, ≈ 19 ms at K = 100);
+  target options 1e4 decisions ≈ 3 min: each decision is a whole K-step episode, ≈ 19 ms at K = 100);
 * ``full``: tens of minutes per deviator (PPO 5e6 steps, SAC / TD3 4e5 steps, target options 2e5 decisions);
 * ``test``: seconds, for the test-suite only (nothing is expected to be learned).
 
@@ -116,7 +116,7 @@ PROFILES: dict[str, TrainingProfile] = {
         shared_kwargs=_ppo(128, 128, 2, 3e-4, [32, 32])),
     "quick": TrainingProfile(
         name="quick",
-        timesteps={"ppo": 1_000_000, "sac": 100_000, "td3": 100_000, "ppo_options": 20_000},
+        timesteps={"ppo": 1_000_000, "sac": 100_000, "td3": 100_000, "ppo_options": 10_000},
         n_envs={"ppo": 8, "sac": 1, "td3": 1, "ppo_options": 8},
         algo_kwargs={"ppo": _ppo(512, 512, 10, 3e-4, [64, 64]),
                      "ppo_options": _ppo_options(64, 128, 10, 3e-4, [64, 64], ent=0.0),
