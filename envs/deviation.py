@@ -583,6 +583,15 @@ class CollectiveChoiceDeviationEnv(gym.Env):
         return self._k
 
     @property
+    def fixed_initial_states(self) -> np.ndarray | None:
+        """(N, n) the initial states of every episode with ``initial_states="fixed"``, else None."""
+        if self._X0_fixed is None:
+            return None
+        X0 = self._X0_fixed.view()
+        X0.setflags(write=False)
+        return X0
+
+    @property
     def trajectories(self) -> tuple[np.ndarray, np.ndarray]:
         """(X (K+1, N, n), U (K, N, m)) float64, read-only: this episode's joint trajectories of the others'
         policies, the deviator's column being its own path under its equilibrium (or ``others``) law;

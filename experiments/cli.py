@@ -111,7 +111,7 @@ def add_epsilon_arguments(parser: argparse.ArgumentParser) -> None:
         help="known (initial states known, paper section 3) and/or distribution (section 4)",
     )
     g.add_argument(
-        "--methods", nargs="+", type=_str_list, metavar="M", help="exact, ppo, sac, td3, ..."
+        "--methods", nargs="+", type=_str_list, metavar="M", help="exact, ppo, sac, td3, ppo_options"
     )
     g.add_argument(
         "--rl-profile", choices=["quick", "full", "test"], help="RL training budget (test: smoke)"

@@ -558,7 +558,7 @@ class EpsilonStudyConfig:
     settings : ``"known"``: the agents know all initial states (paper section 3, fixed points of
         F); ``"distribution"``: they only know the initial distribution (section 4, F_s).
     methods : how ε is measured: ``"exact"`` (the exact best-response oracle) or an RL deviator
-        (``"ppo"``, ``"sac"``, ``"td3"``, ...).
+        (``"ppo"``, ``"sac"``, ``"td3"``: residual form; ``"ppo_options"``: PPO over target options).
     rl_profile : training budget of the RL deviators (``agents.profiles``: ``"quick"``, ``"full"``,
         or ``"test"``, seconds per deviator, for smoke tests only).
     rl_n_agents, rl_settings : the RL methods run only at those of ``n_agents`` / ``settings``

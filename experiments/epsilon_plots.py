@@ -113,7 +113,7 @@ def plot_rl_vs_n(analysis: Any, path: str | Path) -> Path | None:
     if not rl:
         return None
     fig, (ax_gain, ax_share) = _figure(size=(11.0, 4.5), ncols=2)
-    colors = {"ppo": "tab:red", "sac": "tab:purple", "td3": "tab:brown"}
+    colors = {"ppo": "tab:red", "sac": "tab:purple", "td3": "tab:brown", "ppo_options": "tab:green"}
     styles = {"known": ("o", "-"), "distribution": ("s", "--")}
     exact_done = set()
     for (method, setting) in sorted({(r["method"], r["setting"]) for r in rl}):

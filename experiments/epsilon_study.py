@@ -31,7 +31,9 @@ oracle :mod:`equilibrium.exploitability` (``best_responses``).
   deviator that cannot observe the others can at most gain on average; the ex post gap also counts
   what it would gain from knowing the realized sample.
 * ``method = "exact"``: the oracle only. ``method`` in ``("ppo", "sac", "td3")``: an RL deviator
-  (``agents.deviators``) is trained with stable-baselines3 in the deviation env
+  (``agents.deviators``, residual form on the equilibrium's feedback) and ``"ppo_options"``: PPO
+  choosing once per episode which target's equilibrium tracking law to follow
+  (``agents.target_options``) are trained with stable-baselines3 in the deviation env
   (``envs.deviation``, the others playing the same MFG laws as above: ``known`` — fixed X0 and
   the Empirical(X0) equilibrium, ``distribution`` — X0 resampled from P0 at every episode and the
   Gaussian equilibrium) with the task's seed and the ``rl_profile`` budget, then evaluated on
@@ -107,7 +109,16 @@ __all__ = [
 
 SETTINGS = ("known", "distribution")
 EXACT = "exact"
-RL_METHODS = ("ppo", "sac", "td3")
+RL_METHODS = ("ppo", "sac", "td3", "ppo_options")
+
+#: DeviationTask overrides of each RL method (default: the task's residual form on the equilibrium's
+#: closed-loop feedback) and the stable-baselines3 algorithm that trains it.
+_RL_FORMS: dict[str, tuple[str, dict[str, Any]]] = {
+    "ppo": ("ppo", {}),
+    "sac": ("sac", {}),
+    "td3": ("td3", {}),
+    "ppo_options": ("ppo", {"target_options": True, "residual": None, "shaping": False}),
+}
 
 _QUANTILES = (("q50", 0.5), ("q90", 0.9), ("q99", 0.99))
 _EPS_STATS = ("mean", "max", *(name for name, _ in _QUANTILES))
@@ -140,7 +151,8 @@ ROW_COLUMNS = (
     "rl_deviator_cost_mean",
     "rl_equilibrium_cost_mean",
     "eval_episodes",
-    "train_steps",
+    "train_steps",  # learner steps: env steps, or decisions for "ppo_options"
+    "train_env_steps",  # env steps (decisions × K for "ppo_options")
     "train_time_s",
     "wall_time_s",
 )
@@ -382,12 +394,13 @@ def rl_evaluation(method: str, game, eq, X0: np.ndarray, *, setting: str, seed: 
     N = int(X0.shape[0])
     preset_name = preset_name or _preset_of(game)
     mode = "fixed" if setting == "known" else "resample"
+    algo, form = _RL_FORMS[method]
     dtask = DeviationTask(
-        n_agents=N, preset=preset_name, initial_states=mode, x0_seed=x0_seed(seed, N), selection=0
+        n_agents=N, preset=preset_name, initial_states=mode, x0_seed=x0_seed(seed, N), selection=0, **form
     )
     env = dtask.make_env()
     base = env.unwrapped
-    if mode == "fixed" and not np.array_equal(base._X0_fixed, X0):
+    if mode == "fixed" and not np.array_equal(base.fixed_initial_states, X0):
         raise RuntimeError("the deviation env drew other initial states than the study's X0")
     if not np.allclose(base.equilibrium.split, eq.split, rtol=0, atol=1e-9):
         raise RuntimeError(
@@ -395,7 +408,7 @@ def rl_evaluation(method: str, game, eq, X0: np.ndarray, *, setting: str, seed: 
             f"(split {eq.split})"
         )
     prof = get_profile(profile)
-    deviator = train_deviator(dtask, method, prof, seed=int(seed))
+    deviator = train_deviator(dtask, algo, prof, seed=int(seed))
     ev = evaluate_deviator(deviator, n_episodes=prof.eval_episodes, eval_seed=_eval_seed(seed), env=env)
     return {
         "rl_gain": ev.gain_mean,
@@ -411,6 +424,7 @@ def rl_evaluation(method: str, game, eq, X0: np.ndarray, *, setting: str, seed: 
         "rl_equilibrium_cost_mean": ev.equilibrium_cost_mean,
         "eval_episodes": ev.n_episodes,
         "train_steps": int(deviator.timesteps),
+        "train_env_steps": int(deviator.extra.get("env_steps", deviator.timesteps)),
         "train_time_s": float(deviator.wall_time),
     }
 
@@ -732,7 +746,7 @@ _EXACT_TABLE = (
 _RL_TABLE = (
     "setting", "method", "N", "n_seeds", "rl_gain", "rl_gain_ci_low", "rl_gain_ci_high",
     "exact_gain", "recovery_share", "recovery_share_ci_low", "recovery_share_ci_high",
-    "train_steps",
+    "train_steps", "train_env_steps",
 )
 _SLOPE_TABLE = (
     "setting", "statistic", "slope", "slope_ci_low", "slope_ci_high", "r2", "n_points", "n_min",

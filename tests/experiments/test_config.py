@@ -214,7 +214,7 @@ configs = st.builds(
     n_agents=st.lists(st.integers(2, 10**6), min_size=1, max_size=5, unique=True).map(tuple),
     seeds=st.lists(st.integers(0, 2**40), min_size=1, max_size=5, unique=True).map(tuple),
     settings=st.sampled_from([("known",), ("distribution",), ("known", "distribution")]),
-    methods=st.lists(st.sampled_from(["exact", "ppo", "sac", "td3"]), min_size=1, unique=True).map(
+    methods=st.lists(st.sampled_from(["exact", "ppo", "sac", "td3", "ppo_options"]), min_size=1, unique=True).map(
         tuple
     ),
     rl_profile=st.sampled_from(["quick", "full"]),

@@ -360,3 +360,18 @@ def test_rl_deviator_smoke_through_the_task_function():
     eps = exploitability(game, eq, X0)
     assert eps.min() - 1e-9 <= row["exact_gain"] <= eps.max() + 1e-9
     assert exact["eps_max"] == pytest.approx(eps.max())
+
+
+@pytest.mark.skipif(not rl_available(), reason="needs agents.deviators, envs.deviation and stable-baselines3")
+def test_target_options_deviator_through_the_task_function():
+    row = epsilon_task(make_task(2, 0, "distribution", method="ppo_options", profile="test"))
+    from agents.profiles import profile
+
+    prof = profile("test")
+    K = preset(PRESET).game().steps
+    assert row["train_steps"] >= prof.timesteps["ppo_options"]
+    assert row["train_env_steps"] == row["train_steps"] * K  # one decision = one K-step episode
+    assert row["exact_gain"] >= 0 and math.isfinite(row["rl_gain"])
+    # an option is one control sequence among all: it cannot beat the exact best response
+    assert row["rl_gain"] <= row["exact_gain"] + 1e-9
+    assert row["recovery_share"] == pytest.approx(row["rl_gain"] / row["exact_gain"])
