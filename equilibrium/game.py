@@ -47,6 +47,34 @@ def controllability_rank(A: np.ndarray, B: np.ndarray) -> int:
     return int(np.sum(sv > 1e-10 * max(sv[0], 1e-300)))
 
 
+def warn_if_uncontrollable(A: np.ndarray, B: np.ndarray, who: str = "(A, B)", stacklevel: int = 4) -> None:
+    """Emit :class:`UncontrollableWarning` naming ``who`` if (A, B) is not controllable."""
+    rank = controllability_rank(A, B)
+    n = A.shape[0]
+    if rank < n:
+        warnings.warn(f"{who} is not controllable (controllability rank {rank} < n = {n}); Lemma 'contr' does not "
+                      "apply: agents may not reach the targets", UncontrollableWarning, stacklevel=stacklevel)
+
+
+class TimeGrid:
+    """The time grid of a game with attributes ``T``, ``steps`` and (l, n) ``targets``: t_k = k dt."""
+
+    @property
+    def l(self) -> int:  # noqa: E743
+        """Number of targets."""
+        return self.targets.shape[0]
+
+    @property
+    def dt(self) -> float:
+        """dt = T / K."""
+        return self.T / self.steps
+
+    @property
+    def times(self) -> np.ndarray:
+        """(K+1,) the grid t_k = k dt."""
+        return np.arange(self.steps + 1) * self.dt
+
+
 def zoh(A: np.ndarray, B: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
     """Exact zero-order-hold discretization: expm([[A, B], [0, 0]] dt) = [[Ad, Bd], [0, I]]."""
     n, m = B.shape
@@ -57,7 +85,7 @@ def zoh(A: np.ndarray, B: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray
 
 
 @dataclass(frozen=True, eq=False)
-class Game:
+class Game(TimeGrid):
     """The exact discrete-time collective-choice game.
 
     Args:
@@ -86,7 +114,6 @@ class Game:
 
     def __post_init__(self):
         A, B, targets = as_system(self.A, self.B, self.targets)
-        n = A.shape[0]
         object.__setattr__(self, "A", A)
         object.__setattr__(self, "B", B)
         object.__setattr__(self, "targets", targets)
@@ -95,11 +122,8 @@ class Game:
         object.__setattr__(self, "M", as_scalar(self.M, "M", low=0.0, low_open=True))
         object.__setattr__(self, "T", as_scalar(self.T, "T", low=0.0, low_open=True))
         object.__setattr__(self, "steps", as_scalar(self.steps, "steps", low=1, integer=True))
-        if self.check_controllable and controllability_rank(A, B) < n:
-            warnings.warn(
-                f"(A, B) is not controllable (controllability rank {controllability_rank(A, B)} "
-                f"< n = {n}); Lemma 'contr' does not apply: agents may not reach the targets",
-                UncontrollableWarning, stacklevel=3)
+        if self.check_controllable:
+            warn_if_uncontrollable(A, B)
 
     # ------------------------------------------------------------------ sizes
     @property
@@ -111,20 +135,6 @@ class Game:
     def m(self) -> int:
         """Control dimension."""
         return self.B.shape[1]
-
-    @property
-    def l(self) -> int:  # noqa: E743
-        """Number of targets."""
-        return self.targets.shape[0]
-
-    @property
-    def dt(self) -> float:
-        return self.T / self.steps
-
-    @property
-    def times(self) -> np.ndarray:
-        """(K+1,) the grid t_k = k dt."""
-        return np.arange(self.steps + 1) * self.dt
 
     # ------------------------------------------------------------------ discretization
     @cached_property

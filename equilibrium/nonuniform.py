@@ -45,14 +45,13 @@ import contextlib
 import ctypes
 import glob
 import os
-import warnings
 from dataclasses import dataclass
 from functools import cache, cached_property
 
 import numpy as np
 
 from ._validation import as_float_array, as_matrix, as_scalar, as_vector
-from .game import UncontrollableWarning, controllability_rank, zoh
+from .game import TimeGrid, warn_if_uncontrollable, zoh
 from .populations import Empirical, Gaussian, GaussianMixture
 from .result import Equilibrium
 from .riccati import RiccatiGains, riccati_gains, track
@@ -316,7 +315,7 @@ class AssumptionBounds:
 # the game
 # ---------------------------------------------------------------------------------------------
 @dataclass(frozen=True, eq=False)
-class NonuniformGame:
+class NonuniformGame(TimeGrid):
     """The discrete-time collective-choice game with agent types (section 5).
 
     Args:
@@ -395,12 +394,8 @@ class NonuniformGame:
         set_(self, "A", A)
         set_(self, "B", B)
         if self.check_controllable:
-            for i, t in enumerate(types):
-                rank = controllability_rank(t.A, t.B)
-                if rank < n:
-                    warnings.warn(f"types[{i}]: (A, B) is not controllable (controllability rank {rank} < n = {n}); "
-                                  "Lemma 'contr' does not apply: agents of this type may not reach the targets",
-                                  UncontrollableWarning, stacklevel=3)
+            for i, t in enumerate(types):  # loop over types
+                warn_if_uncontrollable(t.A, t.B, f"types[{i}]: (A, B)")
 
     # ------------------------------------------------------------------ sizes
     @property
@@ -412,20 +407,9 @@ class NonuniformGame:
         return self.B.shape[2]
 
     @property
-    def l(self) -> int:  # noqa: E743
-        return self.targets.shape[0]
-
-    @property
     def n_types(self) -> int:
+        """Number of agent types."""
         return len(self.types)
-
-    @property
-    def dt(self) -> float:
-        return self.T / self.steps
-
-    @property
-    def times(self) -> np.ndarray:
-        return np.arange(self.steps + 1) * self.dt
 
     @cached_property
     def _zoh(self):
