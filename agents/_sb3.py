@@ -9,7 +9,9 @@ continues without it.
 from __future__ import annotations
 
 import importlib.util
+import json
 import warnings
+from pathlib import Path
 
 import numpy as np
 
@@ -61,3 +63,40 @@ def normalize_obs(vecnorm, obs: np.ndarray) -> np.ndarray:
     if vecnorm is None:
         return np.asarray(obs)
     return vecnorm.normalize_obs(np.asarray(obs))
+
+
+def save_learner(path, model, vecnorm, meta: dict) -> Path:
+    """Write ``model.zip``, ``vecnormalize.pkl`` (if ``vecnorm``) and ``meta.json`` into the directory ``path``."""
+    path = Path(path)
+    path.mkdir(parents=True, exist_ok=True)
+    model.save(path / "model.zip")
+    if vecnorm is not None:
+        vecnorm.save(str(path / "vecnormalize.pkl"))
+    (path / "meta.json").write_text(json.dumps(meta, indent=2))
+    return path
+
+
+def read_meta(path, kind: str) -> dict:
+    """``meta.json`` of a learner saved in the directory ``path`` by :func:`save_learner`, checked to be of
+    ``kind`` ("deviator" or "shared")."""
+    file = Path(path) / "meta.json"
+    if not file.exists():
+        raise FileNotFoundError(f"{file} does not exist: path must be a directory written by save()")
+    meta = json.loads(file.read_text())
+    if meta.get("kind") != kind:
+        raise ValueError(f"{path} holds a learner of kind {meta.get('kind')!r}, not {kind!r}")
+    return meta
+
+
+def load_vecnormalize(path, make_venv):
+    """The frozen VecNormalize statistics saved in the directory ``path`` (None if there are none),
+    attached to ``make_venv()`` (called only if there are), ``training`` and ``norm_reward`` off."""
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    file = Path(path) / "vecnormalize.pkl"
+    if not file.exists():
+        return None
+    vecnorm = VecNormalize.load(str(file), make_venv())
+    vecnorm.training = False
+    vecnorm.norm_reward = False
+    return vecnorm

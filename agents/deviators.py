@@ -26,7 +26,6 @@ Pipeline (all switchable):
 
 from __future__ import annotations
 
-import json
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -355,32 +354,19 @@ class Deviator:
 
     def save(self, path) -> Path:
         """Write ``model.zip``, ``vecnormalize.pkl`` and ``meta.json`` into the directory ``path``."""
-        path = Path(path)
-        path.mkdir(parents=True, exist_ok=True)
-        self.model.save(path / "model.zip")
-        if self.vecnorm is not None:
-            self.vecnorm.save(str(path / "vecnormalize.pkl"))
         meta = {"kind": "deviator", "task": asdict(self.task), "algo": self.algo, "seed": self.seed,
                 "timesteps": self.timesteps, "wall_time": self.wall_time, "profile": self.profile,
                 "extra": self.extra}
-        (path / "meta.json").write_text(json.dumps(meta, indent=2))
-        return path
+        return _sb3.save_learner(path, self.model, self.vecnorm, meta)
 
     @classmethod
     def load(cls, path, env=None) -> Deviator:
         """Load a deviator written by :meth:`save` (``env``: optional env to attach VecNormalize to)."""
-        from stable_baselines3.common.vec_env import VecNormalize
-
         _sb3.configure_torch(1)
         path = Path(path)
-        meta = json.loads((path / "meta.json").read_text())
+        meta = _sb3.read_meta(path, "deviator")
         task = DeviationTask(**meta["task"])
-        vecnorm = None
-        if (path / "vecnormalize.pkl").exists():
-            venv = make_vec_env(task, 1, None, normalize=False, env=env)
-            vecnorm = VecNormalize.load(str(path / "vecnormalize.pkl"), venv)
-            vecnorm.training = False
-            vecnorm.norm_reward = False
+        vecnorm = _sb3.load_vecnormalize(path, lambda: make_vec_env(task, 1, None, normalize=False, env=env))
         model = _sb3.algorithm_class(meta["algo"]).load(path / "model.zip", device="cpu")
         return cls(task=task, algo=meta["algo"], model=model, vecnorm=vecnorm, seed=meta["seed"],
                    timesteps=meta["timesteps"], wall_time=meta["wall_time"], profile=meta["profile"],

@@ -26,7 +26,6 @@ the same finite population (all fixed points of F for Empirical(X0), paper secti
 
 from __future__ import annotations
 
-import json
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -292,30 +291,19 @@ class SharedLearner:
 
     def save(self, path) -> Path:
         """Write ``model.zip``, ``vecnormalize.pkl`` and ``meta.json`` into the directory ``path``."""
-        path = Path(path)
-        path.mkdir(parents=True, exist_ok=True)
-        self.model.save(path / "model.zip")
-        if self.vecnorm is not None:
-            self.vecnorm.save(str(path / "vecnormalize.pkl"))
         meta = {"kind": "shared", "task": asdict(self.task), "seed": self.seed, "timesteps": self.timesteps,
                 "wall_time": self.wall_time, "profile": self.profile, "extra": self.extra}
-        (path / "meta.json").write_text(json.dumps(meta, indent=2))
-        return path
+        return _sb3.save_learner(path, self.model, self.vecnorm, meta)
 
     @classmethod
     def load(cls, path) -> SharedLearner:
         from stable_baselines3 import PPO
-        from stable_baselines3.common.vec_env import VecNormalize
 
         _sb3.configure_torch(1)
         path = Path(path)
-        meta = json.loads((path / "meta.json").read_text())
+        meta = _sb3.read_meta(path, "shared")
         task = SharedTask(**meta["task"])
-        vecnorm = None
-        if (path / "vecnormalize.pkl").exists():
-            vecnorm = VecNormalize.load(str(path / "vecnormalize.pkl"), make_shared_vec_env(task, normalize=False))
-            vecnorm.training = False
-            vecnorm.norm_reward = False
+        vecnorm = _sb3.load_vecnormalize(path, lambda: make_shared_vec_env(task, normalize=False))
         model = PPO.load(path / "model.zip", device="cpu")
         return cls(task=task, model=model, vecnorm=vecnorm, seed=meta["seed"], timesteps=meta["timesteps"],
                    wall_time=meta["wall_time"], profile=meta["profile"], extra=meta.get("extra", {}))

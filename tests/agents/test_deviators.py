@@ -144,3 +144,13 @@ def test_task_validation():
         train_deviator(TASK, "dqn", "test")
     with pytest.raises(ValueError, match="unknown training profile"):
         train_deviator(TASK, "ppo", "huge")
+
+
+def test_load_checks_what_the_directory_holds(ppo, tmp_path):
+    from agents.shared import SharedLearner
+
+    with pytest.raises(FileNotFoundError, match="meta.json"):
+        Deviator.load(tmp_path / "nothing")
+    ppo.save(tmp_path / "dev")
+    with pytest.raises(ValueError, match="'deviator', not 'shared'"):
+        SharedLearner.load(tmp_path / "dev")
