@@ -149,7 +149,7 @@ def test_task_validation():
 def test_load_checks_what_the_directory_holds(ppo, tmp_path):
     from agents.shared import SharedLearner
 
-    with pytest.raises(FileNotFoundError, match="meta.json"):
+    with pytest.raises(FileNotFoundError, match=r"meta\.json"):
         Deviator.load(tmp_path / "nothing")
     ppo.save(tmp_path / "dev")
     with pytest.raises(ValueError, match="'deviator', not 'shared'"):
