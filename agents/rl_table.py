@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import platform
 import sys
 import time
@@ -90,32 +91,70 @@ def same_target_part(task: DeviationTask, n_episodes: int, eval_seed: int) -> fl
     return float(np.mean(vals))
 
 
+def _write_json(path: Path, data: dict) -> None:
+    """Write ``data`` to ``path`` atomically (a temporary file renamed over it)."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(json.dumps(data, indent=2, default=float))
+    os.replace(tmp, path)
+
+
 def run(n_agents=(2, 5, 10), methods=("ppo", "sac"), profile: str = "quick", seed: int = 0,
         eval_episodes: int | None = None, eval_seed: int = 10**6, task: DeviationTask | None = None,
-        log=print) -> dict:
-    """Train and evaluate every (N, method); returns a JSON-friendly dict of all results."""
+        log=print, checkpoint: str | Path | None = None) -> dict:
+    """Train and evaluate every (N, method); returns a JSON-friendly dict of all results.
+
+    ``checkpoint``: a JSON file rewritten (atomically) after every finished reference block and
+    deviator, so an interrupted run loses no finished result; if it exists, its finished entries are
+    reused (it must come from a run with the same profile, seed, evaluation episodes and task).
+    """
     prof = get_profile(profile)
     E = int(eval_episodes if eval_episodes is not None else prof.eval_episodes)
     base_task = task or DeviationTask(n_agents=2)
     unknown = [m for m in methods if m not in METHODS]
     if unknown:
         raise ValueError(f"unknown method(s) {unknown}; known: {sorted(METHODS)}")
-    rows = []
-    for N in n_agents:
-        t_ref = replace(base_task, n_agents=int(N))
-        ref = evaluate_policy_deviation(NoSocialPolicy(t_ref.game()), t_ref, n_episodes=E, eval_seed=eval_seed,
-                                        label=f"no-social N={N}")
-        log(f"N={N}: exact mean eps {ref.exact_gain_mean:.4g}; no-social deviator: {ref}")
-        same = same_target_part(t_ref, E, eval_seed)
-        plain = replace(t_ref, residual=None, shaping=False, features=False, target_options=False)
-        ceiling = switching_ceiling(plain.make_env(dtype=np.float64), E, eval_seed)
-        log(f"N={N}: switching ceiling (cheapest target option every episode) {ceiling}")
-        entry = {"n_agents": int(N), "exact": {"mean": ref.exact_gain_mean, "ci_low": ref.exact_gain_ci_low,
-                                               "ci_high": ref.exact_gain_ci_high, "same_target": same,
-                                               "exact_switch_rate": ref.extra["exact_switch_rate"],
-                                               "switching_ceiling": ceiling},
-                 "no_social": ref.summary(), "methods": {}}
+    results = {"profile": prof.name, "task": asdict(base_task), "eval_episodes": E, "eval_seed": eval_seed,
+               "seed": seed, "machine": {"platform": platform.platform(), "python": sys.version.split()[0]},
+               "rows": []}
+    path = None if checkpoint is None else Path(checkpoint)
+    rows: dict[int, dict] = {}  # by N: finished blocks, from the checkpoint and this run
+    if path is not None and path.exists():
+        old = json.loads(path.read_text())
+        keys = ("profile", "task", "eval_episodes", "eval_seed", "seed")
+        if any(old.get(k) != results[k] for k in keys):
+            theirs = ", ".join(f"{k}={old.get(k)!r}" for k in keys)
+            raise ValueError(f"checkpoint {path} comes from another run ({theirs}); remove it or use the same "
+                             "settings")
+        rows = {int(r["n_agents"]): r for r in old.get("rows", [])}
+        if "shared" in old:
+            results["shared"] = old["shared"]
+
+    def save():
+        if path is not None:
+            _write_json(path, {**results, "rows": [rows[n] for n in sorted(rows)]})
+
+    for N in map(int, n_agents):
+        t_ref = replace(base_task, n_agents=N)
+        if N not in rows:
+            ref = evaluate_policy_deviation(NoSocialPolicy(t_ref.game()), t_ref, n_episodes=E, eval_seed=eval_seed,
+                                            label=f"no-social N={N}")
+            log(f"N={N}: exact mean eps {ref.exact_gain_mean:.4g}; no-social deviator: {ref}")
+            same = same_target_part(t_ref, E, eval_seed)
+            plain = replace(t_ref, residual=None, shaping=False, features=False, target_options=False)
+            ceiling = switching_ceiling(plain.make_env(dtype=np.float64), E, eval_seed)
+            log(f"N={N}: switching ceiling (cheapest target option every episode) {ceiling}")
+            rows[N] = {"n_agents": N, "exact": {"mean": ref.exact_gain_mean, "ci_low": ref.exact_gain_ci_low,
+                                                "ci_high": ref.exact_gain_ci_high, "same_target": same,
+                                                "exact_switch_rate": ref.extra["exact_switch_rate"],
+                                                "switching_ceiling": ceiling},
+                       "no_social": ref.summary(), "methods": {}}
+            save()
+        entry = rows[N]
         for name in methods:
+            if name in entry["methods"]:
+                log(f"N={N} {name}: kept from {path}")
+                continue
             algo, over = METHODS[name]
             t = replace(t_ref, **over)
             t0 = time.perf_counter()
@@ -127,10 +166,34 @@ def run(n_agents=(2, 5, 10), methods=("ppo", "sac"), profile: str = "quick", see
             summary = ev.summary()
             summary["task"] = asdict(t)
             entry["methods"][name] = summary
-        rows.append(entry)
-    return {"profile": prof.name, "task": asdict(base_task), "eval_episodes": E, "eval_seed": eval_seed,
-            "seed": seed, "machine": {"platform": platform.platform(), "python": sys.version.split()[0]},
-            "rows": rows}
+            save()
+    results["rows"] = [rows[n] for n in sorted(rows)]
+    return results
+
+
+def merge(results: list[dict]) -> dict:
+    """One results dict from several :func:`run` results of the same settings (rows sorted by N)."""
+    if not results:
+        raise ValueError("merge needs at least one results dict")
+    keys = ("profile", "task", "eval_episodes", "eval_seed", "seed")
+    first = results[0]
+    rows: dict[int, dict] = {}
+    shared = []
+    for r in results:
+        if any(r.get(k) != first.get(k) for k in keys):
+            raise ValueError(f"cannot merge results of different settings: {', '.join(keys)} must agree")
+        for row in r.get("rows", []):
+            N = int(row["n_agents"])
+            if N in rows:
+                rows[N]["methods"].update(row["methods"])
+            else:
+                rows[N] = row
+        shared += r.get("shared", [])
+    out = {k: first[k] for k in (*keys, "machine") if k in first}
+    out["rows"] = [rows[N] for N in sorted(rows)]
+    if shared:
+        out["shared"] = shared
+    return out
 
 
 def markdown(results: dict) -> str:
@@ -222,27 +285,37 @@ def main(argv=None) -> int:
                     help="also train parameter-sharing PPO for these N (e.g. 4)")
     ap.add_argument("--no-deviators", action="store_true", help="skip the deviator table")
     ap.add_argument("--out", default=None, help="Markdown file to write the table to")
-    ap.add_argument("--json", default=None, help="JSON file for the full results")
+    ap.add_argument("--json", default=None,
+                    help="JSON file for the full results, rewritten after every finished deviator")
+    ap.add_argument("--resume", action="store_true", help="keep the finished results of an existing --json file")
+    ap.add_argument("--from-json", nargs="+", default=None, metavar="FILE",
+                    help="train nothing: merge these results files (same settings, e.g. one per N run in "
+                         "parallel) and write the table (--out) and the merged JSON (--json)")
     args = ap.parse_args(argv)
-    task = DeviationTask(n_agents=2, preset=args.preset, observation=args.observation)
-    t0 = time.perf_counter()
-    log = lambda s: print(s, flush=True)  # noqa: E731
-    res = {"rows": [], "task": asdict(task)}
-    table = ""
-    if not args.no_deviators:
-        res = run(args.n_agents, args.methods, args.profile, args.seed, args.eval_episodes, task=task, log=log)
-        table = markdown(res)
-    if args.shared_n_agents:
-        res["shared"] = run_shared(args.shared_n_agents, args.profile, args.seed, log=log)
+    if args.from_json:
+        res = merge([json.loads(Path(f).read_text()) for f in args.from_json])
+    else:
+        if args.json and Path(args.json).exists() and not args.resume:
+            ap.error(f"--json {args.json} exists: pass --resume to keep its finished results, or remove it")
+        task = DeviationTask(n_agents=2, preset=args.preset, observation=args.observation)
+        t0 = time.perf_counter()
+        log = lambda s: print(s, flush=True)  # noqa: E731
+        res = {"rows": [], "task": asdict(task)}
+        if not args.no_deviators:
+            res = run(args.n_agents, args.methods, args.profile, args.seed, args.eval_episodes, task=task, log=log,
+                      checkpoint=args.json)
+        if args.shared_n_agents:
+            res["shared"] = run_shared(args.shared_n_agents, args.profile, args.seed, log=log)
+        res["total_wall_time"] = time.perf_counter() - t0
+    table = markdown(res) if res.get("rows") else ""
+    if res.get("shared"):
         table += "\nParameter-sharing PPO (all N agents learn one policy):\n\n" + markdown_shared(res["shared"])
-    res["total_wall_time"] = time.perf_counter() - t0
     print(table)
     if args.out:
         Path(args.out).parent.mkdir(parents=True, exist_ok=True)
         Path(args.out).write_text(table)
     if args.json:
-        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
-        Path(args.json).write_text(json.dumps(res, indent=2, default=float))
+        _write_json(Path(args.json), res)
     return 0
 
 
