@@ -158,3 +158,18 @@ def test_ppo_options_learns_to_switch_at_n2():
     assert ev.recovery >= 0.5, str(ev)
     assert ev.gain_mean <= ceiling["gain"] + 1e-9
     assert 0.0 < ev.extra["switch_rate"] < 0.5
+
+
+def test_options_in_a_nonuniform_game():
+    """Section 5: the deviator's type sets its law towards each target; its equilibrium option is the equilibrium,
+    and no option beats the oracle's best response for its type."""
+    env = TargetOptions(CollectiveChoiceDeviationEnv(3, preset="scalar_preferences", dtype=np.float64))
+    for seed in range(4):
+        _, info0 = env.reset(seed=seed)
+        costs = []
+        for j in range(env.n_targets):
+            env.reset(seed=seed)
+            _, reward, _, _, info = env.step(j)
+            costs.append(-reward)
+            assert -reward >= info["best_response_cost"] - 1e-8 * abs(info["best_response_cost"])
+        assert costs[info0["equilibrium_target"]] == pytest.approx(info0["equilibrium_cost"], rel=1e-12)
