@@ -127,8 +127,17 @@ def test_bad_use_raises():
         train_deviator(TASK, "sac", "test")
 
 
-def test_gymnasium_checker_passes():
-    check_env(TargetOptions(_env()), skip_render_check=True)
+@pytest.mark.parametrize("oracle", [True, False])
+def test_gymnasium_and_sb3_checkers_pass(oracle):
+    import warnings
+
+    from stable_baselines3.common.env_checker import check_env as sb3_check_env
+
+    check_env(TargetOptions(_env(oracle=oracle)), skip_render_check=True)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        sb3_check_env(TargetOptions(CollectiveChoiceDeviationEnv(2, preset="paper_binary", observation="target",
+                                                                 oracle=oracle)), warn=True)
 
 
 def test_ppo_options_trains_end_to_end_and_round_trips(tmp_path):
