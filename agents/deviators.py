@@ -15,6 +15,11 @@ Pipeline (all switchable):
   env receives a_eq + ρ a, a_eq the deviator's equilibrium action at its current state (both in the
   env's scaled units, u = b ⊙ clip(·, −1, 1)); a = 0 is the equilibrium, so the learner starts at
   gain 0 and only has to find the improvement (the exact gain is ≲ 1 % of the cost at N ≥ 5).
+* Target options (``DeviationTask.target_options``, :mod:`agents.target_options`): the learner's
+  action is the target to head for, chosen once at k = 0, the equilibrium's tracking law towards it
+  then steering to the horizon (``Discrete(l)``, one decision per episode, PPO). At small N the
+  exact gain is mostly a target switch, which per-step Gaussian exploration never finds; as a
+  choice it is a contextual bandit that PPO learns in 10⁴ decisions.
 * Observation and reward normalization (``VecNormalize``; the statistics are frozen and saved
   with the model), γ = 1 (finite horizon, :mod:`agents.profiles`), seeds for torch, numpy and the
   env draws, TensorBoard logging and a progress bar (optional, off by default).
