@@ -7,7 +7,9 @@ with 64×64 networks and one gradient step per 4 env steps (``train_freq=16, gra
 run at roughly 7e2–9e2 steps/s. The profiles below use these affordable settings:
 
 * ``quick``: minutes per deviator (PPO 1e6 steps ≈ 3–4 min, SAC / TD3 1e5 steps ≈ 3 min, PPO over
-  target options 1e4 decisions ≈ 3 min: each decision is a whole K-step episode, ≈ 19 ms at K = 100);
+  target options 1e4 decisions ≈ 3 min: each decision is a whole K-step episode, ≈ 19 ms at K = 100;
+  measured one training at a time; with three trainings sharing the 2 cores of a slower machine the
+  same runs took 20, 23 and 5 min, docs/rl_table.md);
 * ``full``: tens of minutes per deviator (PPO 5e6 steps, SAC / TD3 4e5 steps, target options 2e5 decisions);
 * ``test``: seconds, for the test-suite only (nothing is expected to be learned).
 
