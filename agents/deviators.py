@@ -44,6 +44,8 @@ from .profiles import TrainingProfile
 from .profiles import profile as get_profile
 
 __all__ = [
+    "PLAIN_FORM",
+    "TARGET_OPTIONS_FORM",
     "DeviationTask",
     "Deviator",
     "EquilibriumFeatures",
@@ -198,6 +200,13 @@ class PotentialShaping(gym.Wrapper):
         shaped = float(reward) + phi - self._phi
         self._phi = phi
         return obs, shaped, terminated, truncated, info
+
+
+TARGET_OPTIONS_FORM: dict = {"target_options": True, "residual": None, "shaping": False, "features": False}
+"""The :class:`DeviationTask` fields of a target-options learner (``replace(task, **TARGET_OPTIONS_FORM)``)."""
+
+PLAIN_FORM: dict = {"target_options": False, "residual": None, "shaping": False, "features": False}
+"""The :class:`DeviationTask` fields of the bare deviation env (no learner wrapper, no shaping)."""
 
 
 @dataclass(frozen=True)

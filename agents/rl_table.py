@@ -29,7 +29,14 @@ from pathlib import Path
 
 import numpy as np
 
-from .deviators import DeviationTask, evaluate_deviator, evaluate_policy_deviation, train_deviator
+from .deviators import (
+    PLAIN_FORM,
+    TARGET_OPTIONS_FORM,
+    DeviationTask,
+    evaluate_deviator,
+    evaluate_policy_deviation,
+    train_deviator,
+)
 from .policies import NoSocialPolicy
 from .profiles import profile as get_profile
 from .target_options import switching_ceiling
@@ -59,7 +66,7 @@ METHODS: dict[str, tuple[str, dict]] = {
     "sac": ("sac", {"residual": None, "action_scale": 50.0, "shaping": True, "features": True}),
     "sac_residual": ("sac", {"residual": "closed_loop", "residual_scale": 0.1, "shaping": True}),
     "td3_residual": ("td3", {"residual": "closed_loop", "residual_scale": 0.1, "shaping": True}),
-    "ppo_options": ("ppo", {"target_options": True, "residual": None, "shaping": False, "features": False}),
+    "ppo_options": ("ppo", TARGET_OPTIONS_FORM),
 }
 """The deviators of the table: PPO / SAC learning the whole control (from scratch, actions in
 ±50 physical units, which covers every equilibrium and best-response control of paper_binary, with
@@ -80,7 +87,7 @@ def same_target_part(task: DeviationTask, n_episodes: int, eval_seed: int) -> fl
     """
     from equilibrium import best_responses
 
-    env = replace(task, residual=None, shaping=False, features=False, target_options=False).make_env(dtype=np.float64)
+    env = replace(task, **PLAIN_FORM).make_env(dtype=np.float64)
     base = env.unwrapped
     vals = []
     for e in range(int(n_episodes)):
@@ -89,6 +96,10 @@ def same_target_part(task: DeviationTask, n_episodes: int, eval_seed: int) -> fl
         r = best_responses(base.game, trajectories=base.trajectories, agents=[d])
         vals.append(r.equilibrium_cost[0] - r.target_costs[0, c])
     return float(np.mean(vals))
+
+
+_SETTINGS = ("profile", "task", "eval_episodes", "eval_seed", "seed")
+"""The keys of a results dict that must agree for it to be resumed or merged with another."""
 
 
 def _write_json(path: Path, data: dict) -> None:
@@ -121,9 +132,8 @@ def run(n_agents=(2, 5, 10), methods=("ppo", "sac"), profile: str = "quick", see
     rows: dict[int, dict] = {}  # by N: finished blocks, from the checkpoint and this run
     if path is not None and path.exists():
         old = json.loads(path.read_text())
-        keys = ("profile", "task", "eval_episodes", "eval_seed", "seed")
-        if any(old.get(k) != results[k] for k in keys):
-            theirs = ", ".join(f"{k}={old.get(k)!r}" for k in keys)
+        if any(old.get(k) != results[k] for k in _SETTINGS):
+            theirs = ", ".join(f"{k}={old.get(k)!r}" for k in _SETTINGS)
             raise ValueError(f"checkpoint {path} comes from another run ({theirs}); remove it or use the same "
                              "settings")
         rows = {int(r["n_agents"]): r for r in old.get("rows", [])}
@@ -141,8 +151,7 @@ def run(n_agents=(2, 5, 10), methods=("ppo", "sac"), profile: str = "quick", see
                                             label=f"no-social N={N}")
             log(f"N={N}: exact mean eps {ref.exact_gain_mean:.4g}; no-social deviator: {ref}")
             same = same_target_part(t_ref, E, eval_seed)
-            plain = replace(t_ref, residual=None, shaping=False, features=False, target_options=False)
-            ceiling = switching_ceiling(plain.make_env(dtype=np.float64), E, eval_seed)
+            ceiling = switching_ceiling(replace(t_ref, **PLAIN_FORM).make_env(dtype=np.float64), E, eval_seed)
             log(f"N={N}: switching ceiling (cheapest target option every episode) {ceiling}")
             rows[N] = {"n_agents": N, "exact": {"mean": ref.exact_gain_mean, "ci_low": ref.exact_gain_ci_low,
                                                 "ci_high": ref.exact_gain_ci_high, "same_target": same,
@@ -175,13 +184,12 @@ def merge(results: list[dict]) -> dict:
     """One results dict from several :func:`run` results of the same settings (rows sorted by N)."""
     if not results:
         raise ValueError("merge needs at least one results dict")
-    keys = ("profile", "task", "eval_episodes", "eval_seed", "seed")
     first = results[0]
     rows: dict[int, dict] = {}
     shared = []
     for r in results:
-        if any(r.get(k) != first.get(k) for k in keys):
-            raise ValueError(f"cannot merge results of different settings: {', '.join(keys)} must agree")
+        if any(r.get(k) != first.get(k) for k in _SETTINGS):
+            raise ValueError(f"cannot merge results of different settings: {', '.join(_SETTINGS)} must agree")
         for row in r.get("rows", []):
             N = int(row["n_agents"])
             if N in rows:
@@ -189,7 +197,7 @@ def merge(results: list[dict]) -> dict:
             else:
                 rows[N] = row
         shared += r.get("shared", [])
-    out = {k: first[k] for k in (*keys, "machine") if k in first}
+    out = {k: first[k] for k in (*_SETTINGS, "machine") if k in first}
     out["rows"] = [rows[N] for N in sorted(rows)]
     if shared:
         out["shared"] = shared

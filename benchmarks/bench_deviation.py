@@ -77,5 +77,6 @@ def main(argv=None) -> None:
     print(f"| TargetOptions, N = 2 (K = 100 env steps per decision) | {d:,.1f} decisions/s "
           f"= {100 * d:,.0f} env steps/s | {100 * d / peer:.2f} |")
 
+
 if __name__ == "__main__":
     main()

@@ -111,14 +111,9 @@ SETTINGS = ("known", "distribution")
 EXACT = "exact"
 RL_METHODS = ("ppo", "sac", "td3", "ppo_options")
 
-#: DeviationTask overrides of each RL method (default: the task's residual form on the equilibrium's
-#: closed-loop feedback) and the stable-baselines3 algorithm that trains it.
-_RL_FORMS: dict[str, tuple[str, dict[str, Any]]] = {
-    "ppo": ("ppo", {}),
-    "sac": ("sac", {}),
-    "td3": ("td3", {}),
-    "ppo_options": ("ppo", {"target_options": True, "residual": None, "shaping": False}),
-}
+#: The stable-baselines3 algorithm of each RL method; "ppo_options" is PPO on the task with
+#: ``agents.deviators.TARGET_OPTIONS_FORM``, the others the task's default residual form.
+_RL_ALGO: dict[str, str] = {"ppo": "ppo", "sac": "sac", "td3": "td3", "ppo_options": "ppo"}
 
 _QUANTILES = (("q50", 0.5), ("q90", 0.9), ("q99", 0.99))
 _EPS_STATS = ("mean", "max", *(name for name, _ in _QUANTILES))
@@ -388,13 +383,14 @@ def rl_evaluation(method: str, game, eq, X0: np.ndarray, *, setting: str, seed: 
     residual form, training seeded with ``seed``, evaluation episodes seeded from
     :func:`_eval_seed` (independent across the study's seeds). Returns the RL columns of a row.
     """
-    from agents.deviators import DeviationTask, evaluate_deviator, train_deviator
+    from agents.deviators import TARGET_OPTIONS_FORM, DeviationTask, evaluate_deviator, train_deviator
     from agents.profiles import profile as get_profile
 
     N = int(X0.shape[0])
     preset_name = preset_name or _preset_of(game)
     mode = "fixed" if setting == "known" else "resample"
-    algo, form = _RL_FORMS[method]
+    algo = _RL_ALGO[method]
+    form = TARGET_OPTIONS_FORM if method == "ppo_options" else {}
     dtask = DeviationTask(
         n_agents=N, preset=preset_name, initial_states=mode, x0_seed=x0_seed(seed, N), selection=0, **form
     )
