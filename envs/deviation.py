@@ -70,10 +70,13 @@ The final step's info (and, where already known, the reset info) also has:
 * ``best_response_cost``: min over the deviator's controls of J_d, exact (the ε oracle);
 * ``exact_gain`` = equilibrium_cost − best_response_cost = ε_d ≥ 0; ``gain`` = equilibrium_cost −
   deviator_cost (final step only); ``recovery`` = gain / exact_gain (NaN if exact_gain = 0).
+* ``ceiling_cost``, ``ceiling_gain`` (uniform games): the one-step ceiling of :mod:`equilibrium.ceiling`,
+  the cost of playing the equilibrium control at k = 0 and the exact best response from k = 1 on
+  (what a causal deviator can reach once x̄ is observed), and equilibrium_cost − ceiling_cost ∈ [0, ε_d].
 
-With ``oracle=False`` the three oracle keys (``best_response_target``, ``best_response_cost``,
-``exact_gain``) and ``recovery`` are absent and :func:`equilibrium.best_responses` is not called at
-reset: for training envs, where the oracle's backward sweep (O(K) small products, about 9 ms per
+With ``oracle=False`` the oracle keys (``best_response_target``, ``best_response_cost``, ``exact_gain``,
+``ceiling_cost``, ``ceiling_gain``) and ``recovery`` are absent and :func:`equilibrium.best_responses` is
+not called at reset: for training envs, where the oracle's backward sweep (O(K) small products, about 9 ms per
 episode at K = 100) would cost as much as the episode's steps. ``best_response_actions()`` still works.
 
 ## Starting State
@@ -162,6 +165,7 @@ from gymnasium import spaces
 from scipy.stats import chi2
 
 from equilibrium import Empirical, Equilibrium, Game, Gaussian, GaussianMixture, NonuniformGame, best_responses
+from equilibrium.ceiling import one_step_ceiling
 from equilibrium.presets import DEFAULT_PRESET
 from equilibrium.presets import preset as get_preset
 from equilibrium.presets_nonuniform import NONUNIFORM_PRESETS, nonuniform_preset
@@ -393,12 +397,11 @@ class CollectiveChoiceDeviationEnv(gym.Env):
             d = self._pick_deviator(d, types, drawn=False)
             if self._fixed_cache is None:
                 X, U = self._population_trajectories(self._X0_fixed, types)
-                res = (best_responses(self.game, trajectories=(X, U), **self._types_kw(types)) if self.oracle
-                       else None)
+                res, ceil = self._oracle(X, U, None, types) if self.oracle else (None, None)
                 costs = (res.equilibrium_cost if res is not None
                          else self.game.cost(X, U, mean=X.mean(axis=1), **self._types_kw(types)))
-                self._fixed_cache = (X, U, X.sum(axis=1), res, costs)
-            X, U, total, res, costs = self._fixed_cache
+                self._fixed_cache = (X, U, X.sum(axis=1), res, costs, ceil)
+            X, U, total, res, costs, ceil = self._fixed_cache
             row = d
         else:
             if self.nonuniform and "agent_types" in options:
@@ -418,10 +421,10 @@ class CollectiveChoiceDeviationEnv(gym.Env):
             X, U = self._population_trajectories(X0, types)
             total = X.sum(axis=1)
             if self.oracle:
-                res = best_responses(self.game, trajectories=(X, U), agents=[d], **self._types_kw(types))
+                res, ceil = self._oracle(X, U, [d], types)
                 costs = res.equilibrium_cost
             else:  # J_d of the joint trajectory, as the oracle computes it (same arithmetic)
-                res = None
+                res = ceil = None
                 costs = self.game.cost(X[:, d:d + 1], U[:, d:d + 1], mean=X.mean(axis=1), **self._types_kw(types, d))
             row = 0
         others_sum = total - X[:, d]
@@ -447,9 +450,19 @@ class CollectiveChoiceDeviationEnv(gym.Env):
         if res is not None:
             ep.update(best_response_cost=float(res.best_response_cost[row]),
                       best_response_target=int(res.best_response_target[row]), exact_gain=float(res.eps[row]))
+        if ceil is not None:
+            ep.update(ceiling_cost=float(ceil.ceiling_cost[row]), ceiling_gain=float(ceil.ceiling_gain[row]))
         self._k = 0
         self._x = X0[d].copy()
         return self._observation(), self._summary(final=False)
+
+    def _oracle(self, X, U, agents, types):
+        """(ExploitabilityResult, CeilingResult or None) of ``agents`` (None: all) from one backward sweep:
+        the exact best response and, in a uniform game, the one-step ceiling (:mod:`equilibrium.ceiling`)."""
+        if self.nonuniform:
+            return best_responses(self.game, trajectories=(X, U), agents=agents, **self._types_kw(types)), None
+        ceil = one_step_ceiling(self.game, trajectories=(X, U), agents=agents)
+        return ceil.exploitability, ceil
 
     def _types_kw(self, types, d: int | None = None) -> dict:
         """``agent_types=`` for NonuniformGame calls: of every agent, or of agent d only."""
@@ -536,7 +549,8 @@ class CollectiveChoiceDeviationEnv(gym.Env):
     def _summary(self, final: bool) -> dict:
         ep = self._episode
         info = {k: ep[k] for k in ("deviator", "equilibrium_target", "best_response_target",
-                                   "equilibrium_cost", "best_response_cost", "exact_gain") if k in ep}
+                                   "equilibrium_cost", "best_response_cost", "exact_gain", "ceiling_cost",
+                                   "ceiling_gain") if k in ep}
         if self.nonuniform:
             info["deviator_type"] = ep["deviator_type"]
         if final:

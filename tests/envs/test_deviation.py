@@ -262,3 +262,27 @@ def test_validation():
         env.step(np.zeros(1))
     with pytest.raises(RuntimeError, match="ended"):
         env.step(np.zeros(1))
+
+
+@pytest.mark.parametrize("initial_states", ["resample", "fixed"])
+def test_ceiling_in_final_info_matches_restricted_brute_force(initial_states):
+    """ceiling_cost / ceiling_gain of the env's info = the brute-force restricted deviation (u_0 kept)."""
+    from tests.equilibrium.test_ceiling import restricted_brute_force
+
+    p = preset("paper_binary")
+    game = p.game(steps=12)
+    env = CollectiveChoiceDeviationEnv(n_agents=3, game=game, population=p.population(),
+                                       initial_states=initial_states)
+    for seed in range(3):
+        _, info0 = env.reset(seed=seed)
+        X, U = env.unwrapped.trajectories
+        cost, _ = restricted_brute_force(game, X, U, env.unwrapped.deviator, 1)
+        _, info, _, _ = play(env, policy=lambda b: b.equilibrium_action())
+        scale = abs(info["equilibrium_cost"])
+        assert info["ceiling_cost"] == pytest.approx(cost, rel=1e-9)
+        assert info["ceiling_gain"] == pytest.approx(info["equilibrium_cost"] - cost, abs=1e-9 * scale)
+        assert 0.0 <= info["ceiling_gain"] <= info["exact_gain"]
+        assert info0["ceiling_gain"] == info["ceiling_gain"]
+    env = CollectiveChoiceDeviationEnv(n_agents=3, game=game, population=p.population(), oracle=False)
+    _, info0 = env.reset(seed=0)
+    assert "ceiling_gain" not in info0
