@@ -44,6 +44,7 @@ from .profiles import TrainingProfile
 from .profiles import profile as get_profile
 
 __all__ = [
+    "HYBRID_FORM",
     "PLAIN_FORM",
     "TARGET_OPTIONS_FORM",
     "DeviationTask",
@@ -202,11 +203,17 @@ class PotentialShaping(gym.Wrapper):
         return obs, shaped, terminated, truncated, info
 
 
-TARGET_OPTIONS_FORM: dict = {"target_options": True, "residual": None, "shaping": False, "features": False}
+TARGET_OPTIONS_FORM: dict = {"target_options": True, "residual": None, "shaping": False, "features": False,
+                             "hybrid": False}
 """The :class:`DeviationTask` fields of a target-options learner (``replace(task, **TARGET_OPTIONS_FORM)``)."""
 
-PLAIN_FORM: dict = {"target_options": False, "residual": None, "shaping": False, "features": False}
+PLAIN_FORM: dict = {"target_options": False, "residual": None, "shaping": False, "features": False,
+                    "hybrid": False}
 """The :class:`DeviationTask` fields of the bare deviation env (no learner wrapper, no shaping)."""
+
+HYBRID_FORM: dict = {"target_options": False, "residual": None, "shaping": False, "features": False, "hybrid": True,
+                     "hybrid_plan": True}
+"""The :class:`DeviationTask` fields of a hybrid learner (:class:`~agents.hybrid.HybridTargetResidual`)."""
 
 
 @dataclass(frozen=True)
@@ -237,6 +244,11 @@ class DeviationTask:
             equilibrium's tracking law towards it then steering to the horizon
             (:class:`~agents.target_options.TargetOptions`, ``Discrete(l)``, one decision per episode;
             PPO only). Needs ``residual=None``, ``shaping=False`` and ``features=False``.
+        hybrid: the learner chooses a target at k = ``hybrid_decision_step`` and corrects that target's
+            equilibrium law by a residual held for ``hybrid_hold`` steps, bounded by
+            ``hybrid_scale`` / √(N − 1) (:class:`~agents.hybrid.HybridTargetResidual`; one Box action,
+            any algorithm). Needs ``residual=None``, ``shaping=False``, ``features=False`` and
+            ``target_options=False``.
     """
 
     n_agents: int
@@ -253,6 +265,11 @@ class DeviationTask:
     shaping: bool = True
     features: bool = False
     target_options: bool = False
+    hybrid: bool = False
+    hybrid_scale: float = 0.1
+    hybrid_hold: int = 10
+    hybrid_decision_step: int = 1
+    hybrid_plan: bool = False
 
     def __post_init__(self):
         if isinstance(self.n_agents, bool) or not isinstance(self.n_agents, int) or self.n_agents < 2:
@@ -270,6 +287,11 @@ class DeviationTask:
             raise ValueError("target_options=True replaces the per-step action: it needs residual=None, "
                              f"shaping=False and features=False, got residual={self.residual!r}, "
                              f"shaping={self.shaping!r}, features={self.features!r}")
+        if self.hybrid and (self.residual is not None or self.shaping or self.features or self.target_options):
+            raise ValueError("hybrid=True replaces the per-step action: it needs residual=None, shaping=False, "
+                             f"features=False and target_options=False, got residual={self.residual!r}, "
+                             f"shaping={self.shaping!r}, features={self.features!r}, "
+                             f"target_options={self.target_options!r}")
 
     def game(self):
         from equilibrium.presets import preset as get_preset
@@ -297,6 +319,11 @@ class DeviationTask:
             from .target_options import TargetOptions
 
             return TargetOptions(env)
+        if learner_action and self.hybrid:
+            from .hybrid import HybridTargetResidual
+
+            return HybridTargetResidual(env, scale=self.hybrid_scale, hold=self.hybrid_hold,
+                                        decision_step=self.hybrid_decision_step, plan=self.hybrid_plan)
         if learner_action and self.residual is not None:
             env = ResidualAction(env, self.residual_scale, base=self.residual)
         if self.features:
@@ -345,6 +372,10 @@ def make_vec_env(task: DeviationTask, n_envs: int, seed: int | None, *, normaliz
 class Deviator:
     """A trained RL deviator: the SB3 model, its frozen VecNormalize statistics and its record.
 
+    ``method`` and ``recipe``: the registry name (:mod:`agents.methods`) and the full resolved recipe
+    (algorithm, task, budget, every hyper-parameter) when trained through
+    :func:`agents.methods.train_method`; both are saved in ``meta.json``.
+
     :meth:`predict` maps a raw observation of ``task.make_env()`` to that env's action (the residual
     correction when ``task.residual``), deterministically.
     """
@@ -358,6 +389,8 @@ class Deviator:
     wall_time: float
     profile: str
     extra: dict = field(default_factory=dict)
+    method: str | None = None
+    recipe: dict = field(default_factory=dict)
 
     def predict(self, obs, deterministic: bool = True) -> np.ndarray:
         obs = np.asarray(obs, dtype=np.float32)
@@ -370,7 +403,7 @@ class Deviator:
         """Write ``model.zip``, ``vecnormalize.pkl`` and ``meta.json`` into the directory ``path``."""
         meta = {"kind": "deviator", "task": asdict(self.task), "algo": self.algo, "seed": self.seed,
                 "timesteps": self.timesteps, "wall_time": self.wall_time, "profile": self.profile,
-                "extra": self.extra}
+                "extra": self.extra, "method": self.method, "recipe": self.recipe}
         return _sb3.save_learner(path, self.model, self.vecnorm, meta)
 
     @classmethod
@@ -384,7 +417,7 @@ class Deviator:
         model = _sb3.algorithm_class(meta["algo"]).load(path / "model.zip", device="cpu")
         return cls(task=task, algo=meta["algo"], model=model, vecnorm=vecnorm, seed=meta["seed"],
                    timesteps=meta["timesteps"], wall_time=meta["wall_time"], profile=meta["profile"],
-                   extra=meta.get("extra", {}))
+                   extra=meta.get("extra", {}), method=meta.get("method"), recipe=meta.get("recipe", {}))
 
 
 def train_deviator(task: DeviationTask, algo: str = "ppo", profile: str | TrainingProfile = "quick", seed: int = 0,
@@ -421,9 +454,15 @@ def train_deviator(task: DeviationTask, algo: str = "ppo", profile: str | Traini
         m = venv.action_space.shape[0]
         kw["action_noise"] = NormalActionNoise(np.zeros(m), kw.pop("noise_std", 0.1) * np.ones(m))
     kw.pop("noise_std", None)
+    score_log_std = kw.pop("score_log_std_init", None)
     total = int(prof.timesteps[key] if timesteps is None else timesteps)
     model = cls("MlpPolicy", venv, seed=seed, verbose=verbose, device="cpu",
                 tensorboard_log=_sb3.tensorboard_log_dir(tensorboard_log), **kw)
+    if score_log_std is not None:  # hybrid form, PPO: the target scores explore more than the residual
+        import torch
+
+        with torch.no_grad():
+            model.policy.log_std[:task_targets(task)] = float(score_log_std)
     t0 = time.perf_counter()
     model.learn(total_timesteps=total, progress_bar=_sb3.progress_bar_enabled(progress_bar),
                 tb_log_name=f"{algo}_N{task.n_agents}_s{seed}", callback=callback)
@@ -433,14 +472,25 @@ def train_deviator(task: DeviationTask, algo: str = "ppo", profile: str | Traini
     extra = {}
     if task.target_options:  # one learner step = one decision = one K-step episode
         extra["env_steps"] = int(model.num_timesteps) * int(venv.get_attr("unwrapped")[0].game.steps)
+    elif task.hybrid:  # one learner step = one held correction (hybrid_hold env steps, the first longer)
+        K = int(venv.get_attr("unwrapped")[0].game.steps)
+        per_episode = 1 if task.hybrid_plan else -(-(K - task.hybrid_decision_step) // task.hybrid_hold)
+        extra["env_steps"] = round(int(model.num_timesteps) * K / per_episode)
     return Deviator(task=task, algo=algo, model=model, vecnorm=venv, seed=seed, timesteps=int(model.num_timesteps),
                     wall_time=wall, profile=prof.name, extra=extra)
+
+
+def task_targets(task: DeviationTask) -> int:
+    """l, the number of targets of the task's game (the hybrid action's score components)."""
+    return int(task.game().l)
 
 
 def budget_key(task: DeviationTask, algo: str) -> str:
     """The profile entry of ``algo`` on ``task``: "ppo_options" for target options (one step = one
     decision = one K-step episode, budgets counted in decisions), else ``algo``."""
-    return f"{algo}_options" if task.target_options else algo
+    if task.target_options:
+        return f"{algo}_options"
+    return f"{algo}_hybrid" if task.hybrid else algo
 
 
 def _run_episodes(act, env, n_episodes: int, seed: int):
@@ -465,7 +515,9 @@ def _paired(finals, label: str, extra: dict, rng_seed: int) -> PairedEvaluation:
     extra["switch_rate"] = float(np.mean([f["nearest_target"] != f["equilibrium_target"] for f in finals]))
     extra["exact_switch_rate"] = float(np.mean([f["best_response_target"] != f["equilibrium_target"]
                                                 for f in finals]))
-    return paired_evaluation(dev, eqc, br, label=label, rng=np.random.default_rng(rng_seed), extra=extra)
+    ceil = (np.array([f["ceiling_cost"] for f in finals]) if all("ceiling_cost" in f for f in finals) else None)
+    return paired_evaluation(dev, eqc, br, label=label, rng=np.random.default_rng(rng_seed), extra=extra,
+                             ceiling_cost=ceil)
 
 
 def evaluate_deviator(deviator: Deviator, n_episodes: int | None = None, eval_seed: int = 10**6,

@@ -90,6 +90,12 @@ class PairedEvaluation:
     ``recovery_boot_low``, ``recovery_boot_high`` (paired bootstrap; NaN when not computed);
     ``deviator_cost_mean``, ``equilibrium_cost_mean``, ``best_response_cost_mean``; ``level``;
     ``label`` (free text: algorithm, N, …); ``extra`` (anything else, e.g. training metadata).
+
+    One-step ceiling (:mod:`equilibrium.ceiling`; when the episodes report it, else None / NaN):
+    ``ceiling_gain`` (E,) per episode, ``ceiling_gain_mean``, ``ceiling_share`` = gain_mean /
+    ceiling_gain_mean with its delta-method interval ``ceiling_share_ci_low``, ``ceiling_share_ci_high``,
+    and ``ceiling_recovery`` = ceiling_gain_mean / exact_gain_mean (the share of ε a causal deviator can
+    reach).
     """
 
     label: str
@@ -115,8 +121,14 @@ class PairedEvaluation:
     equilibrium_cost_mean: float
     best_response_cost_mean: float
     extra: dict = field(default_factory=dict, repr=False)
+    ceiling_gain: np.ndarray | None = field(default=None, repr=False)
+    ceiling_gain_mean: float = float("nan")
+    ceiling_share: float = float("nan")
+    ceiling_share_ci_low: float = float("nan")
+    ceiling_share_ci_high: float = float("nan")
+    ceiling_recovery: float = float("nan")
 
-    ARRAY_FIELDS = ("deviator_cost", "equilibrium_cost", "best_response_cost", "gain", "exact_gain")
+    ARRAY_FIELDS = ("deviator_cost", "equilibrium_cost", "best_response_cost", "gain", "exact_gain", "ceiling_gain")
 
     def summary(self) -> dict:
         """The scalar fields (and ``extra``) as a flat JSON-friendly dict."""
@@ -128,7 +140,8 @@ class PairedEvaluation:
         """Everything, arrays as lists."""
         d = self.summary()
         for k in self.ARRAY_FIELDS:
-            d[k] = np.asarray(getattr(self, k)).tolist()
+            v = getattr(self, k)
+            d[k] = None if v is None else np.asarray(v).tolist()
         d["extra"] = dict(self.extra)
         return d
 
@@ -136,15 +149,19 @@ class PairedEvaluation:
         return (f"{self.label}: gain {self.gain_mean:.4g} [{self.gain_ci_low:.4g}, {self.gain_ci_high:.4g}], "
                 f"exact {self.exact_gain_mean:.4g} [{self.exact_gain_ci_low:.4g}, {self.exact_gain_ci_high:.4g}], "
                 f"recovery {self.recovery:.3f} [{self.recovery_ci_low:.3f}, {self.recovery_ci_high:.3f}] "
-                f"over {self.n_episodes} paired episodes")
+                + (f"ceiling {self.ceiling_gain_mean:.4g}, share {self.ceiling_share:.3f} "
+                   f"[{self.ceiling_share_ci_low:.3f}, {self.ceiling_share_ci_high:.3f}] "
+                   if self.ceiling_gain is not None else "")
+                + f"over {self.n_episodes} paired episodes")
 
 
 def paired_evaluation(deviator_cost, equilibrium_cost, best_response_cost, *, label: str = "",
                       level: float = 0.95, rng: np.random.Generator | None = None, n_boot: int = 2000,
-                      extra: dict | None = None) -> PairedEvaluation:
+                      extra: dict | None = None, ceiling_cost=None) -> PairedEvaluation:
     """Summarize paired per-episode costs (E,) into a :class:`PairedEvaluation` (module docstring).
 
-    ``rng`` (a numpy Generator) enables the bootstrap interval of the recovery share.
+    ``rng`` (a numpy Generator) enables the bootstrap interval of the recovery share. ``ceiling_cost``
+    (E,): the one-step ceiling's cost of each episode (the ceiling fields).
     """
     dev = _vector(deviator_cost, "deviator_cost")
     eqc = _vector(equilibrium_cost, "equilibrium_cost")
@@ -162,6 +179,15 @@ def paired_evaluation(deviator_cost, equilibrium_cost, best_response_cost, *, la
         _, blo, bhi = ratio_ci_bootstrap(gain, exact, rng, level, n_boot)
     else:
         blo = bhi = float("nan")
+    ceil = {}
+    if ceiling_cost is not None:
+        cg = eqc - _vector(ceiling_cost, "ceiling_cost")
+        if cg.shape != dev.shape:
+            raise ValueError(f"ceiling_cost must have shape {dev.shape}, got {cg.shape}")
+        C = ratio_ci_delta(gain, cg, level)
+        ceil = dict(ceiling_gain=cg, ceiling_gain_mean=float(cg.mean()), ceiling_share=C[0],
+                    ceiling_share_ci_low=C[1], ceiling_share_ci_high=C[2],
+                    ceiling_recovery=float(cg.mean() / exact.mean()) if exact.mean() != 0 else float("nan"))
     return PairedEvaluation(
         label=label, n_episodes=int(dev.size), level=float(level),
         deviator_cost=dev, equilibrium_cost=eqc, best_response_cost=br, gain=gain, exact_gain=exact,
@@ -170,4 +196,4 @@ def paired_evaluation(deviator_cost, equilibrium_cost, best_response_cost, *, la
         recovery=R[0], recovery_ci_low=R[1], recovery_ci_high=R[2],
         recovery_boot_low=blo, recovery_boot_high=bhi,
         deviator_cost_mean=float(dev.mean()), equilibrium_cost_mean=float(eqc.mean()),
-        best_response_cost_mean=float(br.mean()), extra=dict(extra or {}))
+        best_response_cost_mean=float(br.mean()), extra=dict(extra or {}), **ceil)

@@ -94,6 +94,13 @@ def _ppo_options(n_steps: int, batch: int, epochs: int, lr: float, net: list[int
                 policy_kwargs=dict(net_arch=dict(pi=net, vf=net)))
 
 
+def _ppo_hybrid(n_steps: int, batch: int, epochs: int, lr: float, net: list[int]) -> dict:
+    """PPO for :mod:`agents.hybrid` (≈ 10 decisions per episode, returns relative to the equilibrium)."""
+    return dict(n_steps=n_steps, batch_size=batch, n_epochs=epochs, learning_rate=lr, gamma=1.0,
+                gae_lambda=0.95, clip_range=0.2, ent_coef=0.0, max_grad_norm=0.5,
+                policy_kwargs=dict(net_arch=dict(pi=net, vf=net), log_std_init=-1.0))
+
+
 def _off(lr: float, buffer: int, starts: int, net: list[int], tf: int, gs: int, batch: int) -> dict:
     return dict(learning_rate=lr, buffer_size=buffer, learning_starts=starts, batch_size=batch, gamma=1.0,
                 tau=0.01, train_freq=tf, gradient_steps=gs, policy_kwargs=dict(net_arch=net))
@@ -108,9 +115,10 @@ def _sac(**kw) -> dict:
 PROFILES: dict[str, TrainingProfile] = {
     "test": TrainingProfile(
         name="test",
-        timesteps={"ppo": 2048, "sac": 600, "td3": 600, "ppo_options": 64},
-        n_envs={"ppo": 2, "sac": 1, "td3": 1, "ppo_options": 2},
+        timesteps={"ppo": 2048, "sac": 600, "td3": 600, "ppo_options": 64, "ppo_hybrid": 256},
+        n_envs={"ppo": 2, "sac": 1, "td3": 1, "ppo_options": 2, "ppo_hybrid": 2},
         algo_kwargs={"ppo": _ppo(256, 128, 2, 3e-4, [32, 32]),
+                     "ppo_hybrid": _ppo_hybrid(64, 64, 2, 3e-4, [32, 32]),
                      "ppo_options": _ppo_options(16, 32, 2, 3e-4, [32, 32], ent=0.0),
                      "sac": _sac(lr=1e-3, buffer=10_000, starts=200, net=[32, 32], tf=16, gs=2, batch=64),
                      "td3": _off(lr=1e-3, buffer=10_000, starts=200, net=[32, 32], tf=16, gs=2, batch=64)},
@@ -118,9 +126,11 @@ PROFILES: dict[str, TrainingProfile] = {
         shared_kwargs=_ppo(128, 128, 2, 3e-4, [32, 32])),
     "quick": TrainingProfile(
         name="quick",
-        timesteps={"ppo": 1_000_000, "sac": 100_000, "td3": 100_000, "ppo_options": 10_000},
-        n_envs={"ppo": 8, "sac": 1, "td3": 1, "ppo_options": 8},
+        timesteps={"ppo": 1_000_000, "sac": 100_000, "td3": 100_000, "ppo_options": 10_000,
+                   "ppo_hybrid": 20_000},
+        n_envs={"ppo": 8, "sac": 1, "td3": 1, "ppo_options": 8, "ppo_hybrid": 8},
         algo_kwargs={"ppo": _ppo(512, 512, 10, 3e-4, [64, 64]),
+                     "ppo_hybrid": _ppo_hybrid(64, 128, 10, 3e-4, [64, 64]),
                      "ppo_options": _ppo_options(64, 128, 10, 3e-4, [64, 64], ent=0.0),
                      "sac": _sac(lr=1e-3, buffer=200_000, starts=2000, net=[64, 64], tf=16, gs=4, batch=256),
                      "td3": _off(lr=1e-3, buffer=200_000, starts=2000, net=[64, 64], tf=16, gs=4, batch=256)},
@@ -128,9 +138,11 @@ PROFILES: dict[str, TrainingProfile] = {
         shared_kwargs=_ppo(256, 512, 10, 3e-4, [64, 64])),
     "full": TrainingProfile(
         name="full",
-        timesteps={"ppo": 5_000_000, "sac": 400_000, "td3": 400_000, "ppo_options": 200_000},
-        n_envs={"ppo": 8, "sac": 1, "td3": 1, "ppo_options": 8},
+        timesteps={"ppo": 5_000_000, "sac": 400_000, "td3": 400_000, "ppo_options": 200_000,
+                   "ppo_hybrid": 200_000},
+        n_envs={"ppo": 8, "sac": 1, "td3": 1, "ppo_options": 8, "ppo_hybrid": 8},
         algo_kwargs={"ppo": _ppo(1024, 1024, 10, 3e-4, [128, 128]),
+                     "ppo_hybrid": _ppo_hybrid(128, 256, 10, 3e-4, [128, 128]),
                      "ppo_options": _ppo_options(128, 256, 10, 3e-4, [128, 128], ent=0.0),
                      "sac": _sac(lr=3e-4, buffer=1_000_000, starts=5000, net=[128, 128], tf=16, gs=4, batch=256),
                      "td3": _off(lr=3e-4, buffer=1_000_000, starts=5000, net=[128, 128], tf=16, gs=4, batch=256)},

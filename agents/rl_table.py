@@ -29,13 +29,12 @@ from pathlib import Path
 
 import numpy as np
 
+from . import methods as _methods
 from .deviators import (
     PLAIN_FORM,
-    TARGET_OPTIONS_FORM,
     DeviationTask,
     evaluate_deviator,
     evaluate_policy_deviation,
-    train_deviator,
 )
 from .policies import NoSocialPolicy
 from .profiles import profile as get_profile
@@ -59,23 +58,8 @@ def _pm(mean: float, lo: float, hi: float) -> str:
     return f"{_fmt(mean)} ± {_fmt((hi - lo) / 2)}"
 
 
-METHODS: dict[str, tuple[str, dict]] = {
-    # name: (algorithm, DeviationTask overrides)
-    "ppo": ("ppo", {"residual": None, "action_scale": 50.0, "shaping": True, "features": True}),
-    "ppo_residual": ("ppo", {"residual": "closed_loop", "residual_scale": 0.3, "shaping": True}),
-    "sac": ("sac", {"residual": None, "action_scale": 50.0, "shaping": True, "features": True}),
-    "sac_residual": ("sac", {"residual": "closed_loop", "residual_scale": 0.1, "shaping": True}),
-    "td3_residual": ("td3", {"residual": "closed_loop", "residual_scale": 0.1, "shaping": True}),
-    "ppo_options": ("ppo", TARGET_OPTIONS_FORM),
-}
-"""The deviators of the table: PPO / SAC learning the whole control (from scratch, actions in
-±50 physical units, which covers every equilibrium and best-response control of paper_binary, with
-the equilibrium feedback towards each target as extra observation features,
-:class:`~agents.deviators.EquilibriumFeatures`) or a correction to the equilibrium's closed-loop
-feedback (residual); all with the policy-invariant potential-based shaping of
-:class:`~agents.deviators.PotentialShaping`; and PPO choosing, once per episode, which target's
-equilibrium tracking law to follow (``ppo_options``, :mod:`agents.target_options`; its training steps
-are decisions, each one K-step episode)."""
+METHODS = _methods.METHODS
+"""The deviators of the table: the registry of :mod:`agents.methods` (one name = one recipe)."""
 
 
 def same_target_part(task: DeviationTask, n_episodes: int, eval_seed: int) -> float:
@@ -122,9 +106,8 @@ def run(n_agents=(2, 5, 10), methods=("ppo", "sac"), profile: str = "quick", see
     prof = get_profile(profile)
     E = int(eval_episodes if eval_episodes is not None else prof.eval_episodes)
     base_task = task or DeviationTask(n_agents=2)
-    unknown = [m for m in methods if m not in METHODS]
-    if unknown:
-        raise ValueError(f"unknown method(s) {unknown}; known: {sorted(METHODS)}")
+    for m in methods:
+        _methods.method(m)  # ValueError naming the known methods
     results = {"profile": prof.name, "task": asdict(base_task), "eval_episodes": E, "eval_seed": eval_seed,
                "seed": seed, "machine": {"platform": platform.platform(), "python": sys.version.split()[0]},
                "rows": []}
@@ -155,6 +138,8 @@ def run(n_agents=(2, 5, 10), methods=("ppo", "sac"), profile: str = "quick", see
             log(f"N={N}: switching ceiling (cheapest target option every episode) {ceiling}")
             rows[N] = {"n_agents": N, "exact": {"mean": ref.exact_gain_mean, "ci_low": ref.exact_gain_ci_low,
                                                 "ci_high": ref.exact_gain_ci_high, "same_target": same,
+                                                "ceiling_gain": ref.ceiling_gain_mean,
+                                                "ceiling_recovery": ref.ceiling_recovery,
                                                 "exact_switch_rate": ref.extra["exact_switch_rate"],
                                                 "switching_ceiling": ceiling},
                        "no_social": ref.summary(), "methods": {}}
@@ -164,16 +149,16 @@ def run(n_agents=(2, 5, 10), methods=("ppo", "sac"), profile: str = "quick", see
             if name in entry["methods"]:
                 log(f"N={N} {name}: kept from {path}")
                 continue
-            algo, over = METHODS[name]
-            t = replace(t_ref, **over)
             t0 = time.perf_counter()
-            dev = train_deviator(t, algo, prof, seed=seed)
+            dev = _methods.train_method(name, t_ref, prof, seed=seed)
+            t = dev.task
             ev = evaluate_deviator(dev, n_episodes=E, eval_seed=eval_seed)
             log(f"N={N} {name}: {ev} | {dev.timesteps} steps, train {dev.wall_time:.0f} s, "
                 f"total {time.perf_counter() - t0:.0f} s, switch rate {ev.extra['switch_rate']:.3f} "
                 f"(exact {ev.extra['exact_switch_rate']:.3f})")
             summary = ev.summary()
             summary["task"] = asdict(t)
+            summary["recipe"] = dev.recipe
             entry["methods"][name] = summary
             save()
     results["rows"] = [rows[n] for n in sorted(rows)]
@@ -206,23 +191,30 @@ def merge(results: list[dict]) -> dict:
 
 def markdown(results: dict) -> str:
     """The Markdown table of :func:`run`'s results (one line per N and deviator)."""
-    lines = ["| N | exact mean ε (same-target part) | deviator | gain | recovery share | switch rate (exact) "
-             "| training steps | wall time (s) |",
-             "|---:|---:|---|---:|---:|---:|---:|---:|"]
+    lines = ["| N | exact mean ε (same-target part) | one-step ceiling (share of ε) | deviator | gain | recovery share "
+             "| ceiling share | switch rate (exact) | training steps | wall time (s) |",
+             "|---:|---:|---:|---|---:|---:|---:|---:|---:|---:|"]
     for row in results["rows"]:
         ex = row["exact"]
         exact = _pm(ex["mean"], ex["ci_low"], ex["ci_high"])
         if "same_target" in ex:
             exact += f" ({_fmt(ex['same_target'])})"
         ns = row["no_social"]
+        cg = ex.get("ceiling_gain", float("nan"))
+        exact += f" | {_fmt(cg)} ({_fmt(ex.get('ceiling_recovery', float('nan')))})"
+
+        def cshare(s):
+            return _pm(s["ceiling_share"], s["ceiling_share_ci_low"], s["ceiling_share_ci_high"]) \
+                if "ceiling_share" in s else "–"
         lines.append(f"| {row['n_agents']} | {exact} | no-social policy (q = 0 LQR, no learning) | "
                      f"{_pm(ns['gain_mean'], ns['gain_ci_low'], ns['gain_ci_high'])} | "
-                     f"{_pm(ns['recovery'], ns['recovery_ci_low'], ns['recovery_ci_high'])} | "
+                     f"{_pm(ns['recovery'], ns['recovery_ci_low'], ns['recovery_ci_high'])} | {cshare(ns)} | "
                      f"{ns['switch_rate']:.2f} ({ns['exact_switch_rate']:.2f}) | – | – |")
         ceil = ex.get("switching_ceiling")
         if ceil is not None:
             lines.append(f"| {row['n_agents']} | {exact} | switching ceiling (cheapest target option, no learning) | "
-                         f"{_fmt(ceil['gain'])} | {_fmt(ceil['share'])} | {ceil['switch_rate']:.2f} "
+                         f"{_fmt(ceil['gain'])} | {_fmt(ceil['share'])} | {_fmt(ceil['gain'] / cg)} | "
+                         f"{ceil['switch_rate']:.2f} "
                          f"({ns['exact_switch_rate']:.2f}) | – | – |")
         for name, s in row["methods"].items():
             gain = _pm(s["gain_mean"], s["gain_ci_low"], s["gain_ci_high"])
@@ -230,7 +222,7 @@ def markdown(results: dict) -> str:
             if "env_steps" in s:
                 steps = f"{steps} decisions ({int(s['env_steps']):,} env steps)"
             lines.append(f"| {row['n_agents']} | {exact} | {name} | {gain}"
-                         f" | {_pm(s['recovery'], s['recovery_ci_low'], s['recovery_ci_high'])} | "
+                         f" | {_pm(s['recovery'], s['recovery_ci_low'], s['recovery_ci_high'])} | {cshare(s)} | "
                          f"{s['switch_rate']:.2f} ({s['exact_switch_rate']:.2f}) | {steps} | "
                          f"{s['wall_time']:.0f} |")
     task = results["task"]
@@ -242,6 +234,9 @@ def markdown(results: dict) -> str:
             "targets (the exact best response constrained to the equilibrium target). Switching ceiling: "
             "the gain of picking, in every episode, the cheapest target option (the equilibrium's tracking "
             "law towards one target, kept for the whole episode), the best a `ppo_options` deviator can do. "
+            "One-step ceiling: the mean gain of playing the equilibrium control at k = 0 and the exact best "
+            "response from k = 1 on (`equilibrium.ceiling`; in parentheses its share of the exact gain); "
+            "ceiling share = gain / ceiling gain (delta method). Deviator names are those of `agents.methods`. "
             "Switch rate: fraction of episodes in which the deviator ends nearest another target than its "
             "equilibrium one (in parentheses: the exact best response).")
     return head + "\n\n" + "\n".join(lines) + "\n"
@@ -283,7 +278,7 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m agents.rl_table", description=__doc__.split("\n\n")[0])
     ap.add_argument("--profile", default="quick", help="training profile: test, quick, full")
     ap.add_argument("--n-agents", type=int, nargs="+", default=[2, 5, 10])
-    ap.add_argument("--methods", nargs="+", default=["ppo", "ppo_residual", "sac_residual", "ppo_options"],
+    ap.add_argument("--methods", nargs="+", default=["ppo_hybrid", "ppo_residual", "ppo_options"],
                     help=f"deviators, among {sorted(METHODS)}")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--eval-episodes", type=int, default=None)

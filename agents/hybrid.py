@@ -1,0 +1,188 @@
+"""Hybrid deviator: a target switch and a residual steering correction, one continuous action.
+
+The exact gain ε of a deviator has two parts (``docs/rl_table.md``): heading for another target than
+the equilibrium's (most of ε at small N) and steering differently once the target is chosen,
+tracking the *realized* mean of the others instead of the anticipated x̂ (most of ε at large N).
+:mod:`agents.target_options` learns only the first, the residual form of
+:class:`~agents.deviators.ResidualAction` mostly the second. :class:`HybridTargetResidual` gives one
+learner both, with the structure of the one-step ceiling (:mod:`equilibrium.ceiling`):
+
+* at k < k_d (``decision_step``, 1 by default) the deviator plays its equilibrium law (eq:ctr), so
+  at the decision it has seen x̄_0 and x̄_1, which reveal the others' mean initial state and how
+  they split between the targets (they follow known linear laws);
+* at k = k_d it chooses a target j, then, for the rest of the episode, plays the equilibrium
+  tracking law towards p_j plus a learned correction,
+
+      u_k = −K_k x_k − k_k^j + b ⊙ ρ_N a_k,        a_k ∈ [−1, 1]^m,
+
+  (b the env's action scale, 1.5 × the largest equilibrium control; ρ_N = ``scale`` / √(N − 1)),
+  the correction held for ``hold`` env steps (a piecewise-constant residual: one learner decision
+  per ``hold`` steps, so an episode is ⌈(K − k_d)/hold⌉ decisions). a = 0 with j = c (the
+  equilibrium target) is the equilibrium exactly.
+
+Why one Box action (and not a hybrid space): stable-baselines3 has no native discrete + continuous
+action space. The action is ``Box(−1, 1, (l + m,))``: its first l components are target scores, used
+only at the decision step (j = argmax_j (a_j + β 1[j = c]), β = ``stay_bias`` so that a policy with
+mean 0 keeps the equilibrium target and the initial Gaussian exploration switches in a minority of
+episodes), the last m the correction. PPO's Gaussian policy over the scores is a valid stochastic
+policy over targets (the env maps it deterministically), so one PPO / SAC / TD3 recipe trains both
+parts; a two-stage env with a Discrete first step would need two policies or a Dict action.
+
+Why ρ_N ∝ 1/√(N − 1): the correction the best response needs is driven by the gap between the
+others' realized mean and x̂, which is O(σ0/√(N − 1)) for N − 1 i.i.d. initial states; with ρ_N the
+learned correction is O(1) at every N. For the same reason the observation carries the others'
+mean gaps scaled by √(N − 1):
+
+    (x_k, τ_k, s (z_k − x̂_k), s (z_0 − x̂_0), s (z_1 − x̂_1), e_j, e_c),   s = √(N − 1),
+
+x_k the own state, τ_k = k/K, z_k = (N x̄_k − x_k)/(N − 1) the others' realized mean (computed from
+x̄_k and x_k, which the deviator observes), e_j the one-hot of the chosen target (zeros before the
+decision) and e_c that of the equilibrium target. z_0 and z_1 (the others' means seen up to the
+decision) summarize what the deviator knows about the others' future.
+
+Rewards: the step's cost relative to the equilibrium's, r = Σ_{steps} (ℓ^eq_k − ℓ_k) (ℓ the
+deviation env's own stage / terminal costs, ℓ^eq those of the deviator's equilibrium trajectory in the
+same episode, from the env's simulator): a per-episode baseline that does not depend on the policy
+(it is a function of X0), so the optimal policy is unchanged, while the return is the gain
+J_eq − J itself (0 for the equilibrium) instead of −J, which varies across X0 by far more than the
+gains do. The final info is the deviation env's (``gain``, ``exact_gain``, ``ceiling_gain`` …), plus
+``option`` = j.
+"""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+
+__all__ = ["HybridTargetResidual"]
+
+
+class HybridTargetResidual(gym.Wrapper):
+    """Target choice + held residual correction over the deviation env (module docstring).
+
+    Args:
+        env: an unwrapped :class:`envs.deviation.CollectiveChoiceDeviationEnv` (uniform game).
+        scale: ρ_2, the correction bound at N = 2 in the env's action units; ρ_N = scale / √(N − 1).
+        hold: env steps per correction (≥ 1).
+        decision_step: k_d ∈ {0, 1}: the step at which the target is chosen.
+        stay_bias: β ≥ 0, the score bonus of the equilibrium target.
+        plan: one decision per episode: the action at k_d holds the target scores and the corrections of
+            every block (``Box(l + m B)``, B = ⌈(K − k_d)/hold⌉), played open loop to the horizon (the
+            env is deterministic given X0, so an open-loop plan chosen once x̄_1 is seen loses nothing).
+    """
+
+    def __init__(self, env: gym.Env, *, scale: float = 0.1, hold: int = 10, decision_step: int = 1,
+                 stay_bias: float = 0.5, plan: bool = False):
+        super().__init__(env)
+        from envs.deviation import CollectiveChoiceDeviationEnv
+
+        base = env.unwrapped
+        if env is not base or not isinstance(base, CollectiveChoiceDeviationEnv):
+            raise TypeError(f"env must be an unwrapped CollectiveChoiceDeviationEnv, got {type(env).__name__}")
+        if base.nonuniform:
+            raise TypeError("HybridTargetResidual supports uniform games only (got a NonuniformGame)")
+        if not (isinstance(scale, int | float) and np.isfinite(scale) and scale > 0):
+            raise ValueError(f"scale must be a positive number, got {scale!r}")
+        if isinstance(hold, bool) or not isinstance(hold, int | np.integer) or hold < 1:
+            raise ValueError(f"hold must be a positive integer, got {hold!r}")
+        if decision_step not in (0, 1):
+            raise ValueError(f"decision_step must be 0 or 1, got {decision_step!r}")
+        if not (isinstance(stay_bias, int | float) and stay_bias >= 0):
+            raise ValueError(f"stay_bias must be >= 0, got {stay_bias!r}")
+        game = base.game
+        self.n, self.m, self.l, self.K = game.n, game.m, game.l, game.steps
+        N = base.n_agents
+        self.rho = float(scale) / np.sqrt(N - 1)
+        self.hold = int(hold)
+        self.decision_step = int(decision_step)
+        self.stay_bias = float(stay_bias)
+        self._s = float(np.sqrt(N - 1))
+        self.plan = bool(plan)
+        self.blocks = -(-(self.K - self.decision_step) // self.hold)
+        width = self.l + self.m * (self.blocks if self.plan else 1)
+        self.action_space = gym.spaces.Box(-1.0, 1.0, shape=(width,), dtype=np.float32)
+        size = 4 * self.n + 1 + 2 * self.l
+        low, high = np.full(size, -np.inf, dtype=np.float32), np.full(size, np.inf, dtype=np.float32)
+        low[self.n], high[self.n] = 0.0, 1.0
+        low[4 * self.n + 1:], high[4 * self.n + 1:] = 0.0, 1.0
+        self.observation_space = gym.spaces.Box(low, high, dtype=np.float32)
+        self._target: int | None = None
+        self._done = True
+
+    # ------------------------------------------------------------------ episode quantities
+    def _start(self, info: dict):
+        base = self.env.unwrapped
+        X, U = base.trajectories
+        d, N = base.deviator, base.n_agents
+        self._others = (X.sum(axis=1) - X[:, d]) / (N - 1)              # z_k (K+1, n)
+        xhat = base.equilibrium.mean_path
+        self._gap = self._s * (self._others - xhat)                      # s (z_k − x̂_k)
+        K = self.K
+        social, control = base.core.stage_cost(X[:K, d], U[:, d], X[:K].mean(axis=1))
+        self._eq_cost = social + control                                 # ℓ^eq_k (K,)
+        self._eq_cost[K - 1] += float(base.core.terminal_cost(X[K, d][None])[0])
+        self._eq_target = int(info["equilibrium_target"])
+
+    def _obs(self) -> np.ndarray:
+        base = self.env.unwrapped
+        n, k = self.n, base.k
+        o = np.zeros(self.observation_space.shape, dtype=np.float32)
+        o[:n] = base.state
+        o[n] = k / self.K
+        o[n + 1:2 * n + 1] = self._gap[k]
+        o[2 * n + 1:3 * n + 1] = self._gap[0]
+        if k >= 1:
+            o[3 * n + 1:4 * n + 1] = self._gap[1]
+        if self._target is not None:
+            o[4 * n + 1 + self._target] = 1.0
+        o[4 * n + 1 + self.l + self._eq_target] = 1.0
+        return o
+
+    def _play(self, u_scaled: np.ndarray):
+        """One env step with the scaled action; returns (relative reward, terminated, info)."""
+        base = self.env.unwrapped
+        k = base.k
+        _, r, terminated, truncated, info = self.env.step(u_scaled)
+        return float(r) + float(self._eq_cost[k]), terminated or truncated, info
+
+    # ------------------------------------------------------------------ gym API
+    def reset(self, **kwargs):
+        _, info = self.env.reset(**kwargs)
+        self._start(info)
+        self._target = None
+        base = self.env.unwrapped
+        self._pre_reward = 0.0
+        while base.k < self.decision_step:  # equilibrium law before the decision
+            r, _, _ = self._play(base.equilibrium_action())
+            self._pre_reward += r
+        self._done = False
+        return self._obs(), info
+
+    def step(self, action):
+        if self._done:
+            raise RuntimeError("step() called without an episode in progress; call reset()")
+        a = np.asarray(action, dtype=np.float64).reshape(-1)
+        if a.shape != self.action_space.shape or not np.all(np.isfinite(a)):
+            raise ValueError(f"action must be a finite array of shape {self.action_space.shape}, got {action!r}")
+        a = np.clip(a, -1.0, 1.0)
+        base = self.env.unwrapped
+        total = 0.0
+        if self._target is None:
+            scores = a[:self.l].copy()
+            scores[self._eq_target] += self.stay_bias
+            self._target = int(np.argmax(scores))
+            total += self._pre_reward
+        corrections = self.rho * a[self.l:].reshape(-1, self.m)
+        info: dict = {}
+        terminated = False
+        for correction in corrections:  # one block (plan: every block, to the horizon)
+            for _ in range(self.hold):
+                r, terminated, info = self._play(base.equilibrium_action(target=self._target) + correction)
+                total += r
+                if terminated:
+                    break
+        if terminated:
+            self._done = True
+            info = dict(info)
+            info["option"] = self._target
+        return self._obs(), total, terminated, False, info
