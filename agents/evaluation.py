@@ -3,7 +3,7 @@
 On each evaluation episode e the same initial states (common random numbers) give three costs of
 the deviating agent: ``deviator_cost`` J_e^dev (what the learned policy achieved),
 ``equilibrium_cost`` J_e^eq (had it played the equilibrium policy) and ``best_response_cost``
-J_e^br (the exact best response of the ε oracle, ``equilibrium.exploitability``). Then
+J_e^br (the exact best response of the ε oracle, :mod:`equilibrium.oracle`). Then
 
     gain g_e = J_e^eq − J_e^dev,        exact gain ε_e = J_e^eq − J_e^br ≥ 0,
 

@@ -18,7 +18,7 @@ the same finite population (all fixed points of F for Empirical(X0), paper secti
 * the distance of the learned mean path x̄ to the MFG path x̂ = y_λ of the *closest* equilibrium
   (RMS over k of |x̄_k − x̂_k|, and the max over k), with that equilibrium's split;
 * the exploitability of the learned joint behaviour from the ε oracle in trajectories mode
-  (:func:`equilibrium.exploitability.best_responses`): with "local" observations (x_i, τ) the
+  (:func:`equilibrium.oracle.best_responses`): with "local" observations (x_i, τ) the
   learned policy ignores the others, so the oracle is exact; with "mean" observations it is the
   first-order (1/N-accurate) exploitability (the others would react to a deviation through x̄);
 * for reference, the equilibrium's own ε and costs (lowest-social-cost fixed point) on the same X0.
@@ -388,7 +388,7 @@ class SharedResult:
 
 def evaluate_shared(learner: SharedLearner, n_episodes: int | None = None, seed: int = 12345) -> SharedResult:
     """Play the shared policy for every agent on ``n_episodes`` fresh X0 ~ P0 (module docstring)."""
-    from equilibrium.exploitability import best_responses
+    from equilibrium.oracle import best_responses
 
     prof = get_profile(learner.profile) if learner.profile in ("test", "quick", "full") else None
     E = int(n_episodes if n_episodes is not None else (prof.eval_episodes if prof else 20))

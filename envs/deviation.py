@@ -116,7 +116,7 @@ CollectiveChoiceDeviationEnv(n_agents=None, *, game=None, preset=None, populatio
   by the others instead of the equilibrium; ``equilibrium_cost`` is then the deviator's cost had it
   played that policy too. The others' trajectories are precomputed: for policies that react to x̄
   (which contains the deviator) this ignores their O(1/N) reaction, and the oracle's values are
-  first-order (see :mod:`equilibrium.exploitability`).
+  first-order (see :mod:`equilibrium.oracle`).
 * ``observation``: a mode of the table; ``action_scale``: (m,) or scalar b; ``dtype``: of the spaces.
 * ``agent_types``, ``deviator_type``: NonuniformGame only (Nonuniform populations).
 * ``oracle``: compute the exact best response of every episode at reset (Rewards; False for training).

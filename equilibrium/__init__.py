@@ -8,7 +8,10 @@ their fixed points (:class:`Equilibrium`).
 from .basins import BasinCoefficients
 from .binary import BinaryAnalysis, binary_analysis
 from .continuous import ContinuousGame
-from .exploitability import (
+from .fixed_points import NoFixedPointError, fixed_points, simplex_lattice
+from .game import Game, UncontrollableWarning, controllability_rank, zoh
+from .nonuniform import AgentType, NonuniformEquilibrium, NonuniformGame
+from .oracle import (
     DeviationGains,
     ExploitabilityResult,
     InterimEstimate,
@@ -18,9 +21,6 @@ from .exploitability import (
     interim_exploitability,
     interim_monte_carlo,
 )
-from .fixed_points import NoFixedPointError, fixed_points, simplex_lattice
-from .game import Game, UncontrollableWarning, controllability_rank, zoh
-from .nonuniform import AgentType, NonuniformEquilibrium, NonuniformGame
 from .populations import Empirical, Gaussian, GaussianMixture
 from .result import Equilibria, Equilibrium
 from .riccati import MeanPathMap, RiccatiGains, TrackingSolution

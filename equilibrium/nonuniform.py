@@ -41,62 +41,20 @@ fixed points (:mod:`equilibrium.nonuniform_solver`) are the equilibria.
 
 from __future__ import annotations
 
-import contextlib
-import ctypes
-import glob
-import os
 from dataclasses import dataclass
-from functools import cache, cached_property
+from functools import cached_property
 
 import numpy as np
 
+from ._blas import single_threaded_blas
 from ._validation import as_float_array, as_matrix, as_scalar, as_vector
 from .game import TimeGrid, warn_if_uncontrollable, zoh
+from .nonuniform_result import BasinStatistics, NonuniformEquilibrium, NonuniformTracking, PathCoefficients
 from .populations import Empirical, Gaussian, GaussianMixture
-from .result import Equilibrium
 from .riccati import RiccatiGains, riccati_gains, track
 
 __all__ = ["AgentType", "AssumptionBounds", "BasinStatistics", "NonuniformEquilibrium", "NonuniformGame",
            "NonuniformTracking"]
-
-
-# ---------------------------------------------------------------------------------------------
-# BLAS threads
-# ---------------------------------------------------------------------------------------------
-@cache
-def _openblas_thread_setters() -> tuple:
-    """``openblas_set_num_threads_local`` of the OpenBLAS builds bundled with numpy and scipy."""
-    import numpy as _np
-    import scipy as _sp
-
-    out = []
-    for pkg, sub in ((_np, "numpy.libs"), (_sp, "scipy.libs")):
-        for path in glob.glob(os.path.join(os.path.dirname(pkg.__file__), os.pardir, sub, "*openblas*.so*")):
-            try:
-                fn = ctypes.CDLL(path).openblas_set_num_threads_local
-            except (OSError, AttributeError):
-                continue
-            fn.argtypes, fn.restype = [ctypes.c_int], ctypes.c_int
-            out.append(fn)
-    return tuple(out)
-
-
-@contextlib.contextmanager
-def single_threaded_blas():
-    """Run the block with one OpenBLAS thread in the calling thread (best effort, thread-local).
-
-    The solver's dense linear algebra is small ((K+1)n ≈ 200): multithreaded OpenBLAS gains nothing
-    there and, on a loaded machine, its spinning threads make a 200×200 solve hundreds of times
-    slower. Uses OpenBLAS's thread-local ``openblas_set_num_threads_local`` (restored on exit); a
-    no-op when it is not available.
-    """
-    setters = _openblas_thread_setters()
-    prev = [fn(1) for fn in setters]
-    try:
-        yield
-    finally:
-        for fn, p in zip(setters, prev, strict=True):
-            fn(p)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -203,66 +161,6 @@ class _TypeData:
     def halfspace(self) -> bool:
         """One distinct M: Γ_j shared by all targets, basins are intersections of half-spaces."""
         return len(self.groups) == 1
-
-
-@dataclass(frozen=True, eq=False)
-class PathCoefficients:
-    """Cost-to-go coefficients and optimal-state offsets of every type for one tracked path.
-
-    Attributes:
-        beta: (types, l, n) β_{j,0}^θ(x̂).  delta: (types, l) δ_{j,0}^θ(x̂).
-        offsets: (types, l, K+1, n) o_j^θ(t; x̂).
-        Ox: per type, per group: Omap x̂ ((K+1) n,) (internal, for the Jacobian).
-    """
-
-    beta: np.ndarray
-    delta: np.ndarray
-    offsets: np.ndarray
-
-
-@dataclass(frozen=True, eq=False)
-class BasinStatistics:
-    """Per-type basin probabilities and moments of the initial states for one tracked path.
-
-    Attributes:
-        prob: (types, l) P_θ(D_j^θ) (within-type fractions; rows sum to 1).
-        first: (types, l, n) E_θ[x0 1_{D_j^θ}].
-        second: (types, l, n, n) E_θ[x0 x0ᵀ 1_{D_j^θ}], or None when not requested (Gaussian
-            populations compute them with the quadric method, also for half-space types).
-        error: (types,) absolute error estimate of the numerical quadric method (0: exact).
-        methods: per type, how the statistics were computed.
-    """
-
-    prob: np.ndarray
-    first: np.ndarray
-    second: np.ndarray | None
-    error: np.ndarray
-    methods: tuple
-
-
-@dataclass(frozen=True, eq=False)
-class NonuniformTracking:
-    """Tracking solution of every type and target for one path x̂ (type on axis 0).
-
-    Attributes (K steps, T types):
-        path: (K+1, n) x̂.
-        Gamma: (T, K+1, l, n, n) Γ_{j,k}^θ.
-        gain: (T, K, l, m, n) feedback gains K_{j,k}^θ.
-        beta: (T, K+1, l, n) β_{j,k}^θ.
-        delta: (T, K+1, l) δ_{j,k}^θ.
-        feedforward: (T, K, l, m) f_{j,k}^θ, so u_k = −K_{j,k}^θ x_k − f_{j,k}^θ (eq:ctrinit).
-
-    Unlike the uniform :class:`~equilibrium.riccati.TrackingSolution`, gains and feedforwards
-    carry a type axis first: index them with the agents' types and choices,
-    ``gain[agent_types, k, choice]`` (N, m, n), ``feedforward[agent_types, k, choice]`` (N, m).
-    """
-
-    path: np.ndarray
-    Gamma: np.ndarray
-    gain: np.ndarray
-    beta: np.ndarray
-    delta: np.ndarray
-    feedforward: np.ndarray
 
 
 @dataclass(frozen=True, eq=False)
@@ -745,103 +643,3 @@ def _k3_max(g: _Group, K: int, n: int, exact: bool) -> float:
             c = np.max(np.linalg.norm(C @ V, ord=2, axis=(1, 2)))
             best = max(best, float(a * c))
     return best
-
-
-# ---------------------------------------------------------------------------------------------
-# the equilibrium
-# ---------------------------------------------------------------------------------------------
-@dataclass(frozen=True, eq=False)
-class NonuniformEquilibrium(Equilibrium):
-    """A fixed point x̂ = G_p(x̂) of the nonuniform game and everything needed to play it.
-
-    Same surface as :class:`~equilibrium.result.Equilibrium` (``split``, ``mean_path``, ``xbar0``,
-    ``residual``, ``social_cost``, ``counts``, ``stability``, ``method``, ``choice``, ``control``,
-    ``rollout``, ``cost_to_go``, ``anticipated_cost``, ``tracking``), plus:
-
-    Attributes:
-        split: (l,) overall split Σ_θ w_θ split_by_type[θ] (Empirical: counts / N exactly).
-        split_by_type: (types, l) fraction of each type's agents choosing each target (rows sum
-            to 1; a type with no agents in an Empirical population has a row of NaN).
-        counts_by_type: (types, l) integer counts (Empirical), else None.
-        agent_types: (N,) the Empirical population's agent types, else None.
-        weights: (types,) the type weights used (Empirical: N_θ / N).
-        residual: |G_p(x̂) − x̂|_∞.
-        stability: spectral radius of the Jacobian of G_p at x̂ (< 1: locally attracting under
-            Picard iteration x̂ ← G_p(x̂)); None for Empirical populations.
-        iterations: Newton iterations (Gaussian) or best-response rounds (Empirical).
-
-    Agent types: ``choice``, ``cost_to_go``, ``control`` and ``rollout`` take ``agent_types``
-    ((N,) ints). If omitted: all agents are type 0 in a single-type game; for an Empirical
-    equilibrium, the population's own ``agent_types`` are used when the number of rows matches
-    the population size (the rows are taken to be the population's agents, in order); otherwise
-    a ValueError asks for them.
-    """
-
-    split_by_type: np.ndarray | None = None
-    counts_by_type: np.ndarray | None = None
-    agent_types: np.ndarray | None = None
-    weights: np.ndarray | None = None
-    iterations: int = 0
-
-    def _types(self, agent_types, N: int) -> np.ndarray:
-        if agent_types is None and self.agent_types is not None and N == self.agent_types.size:
-            return self.agent_types
-        return self.game.check_agent_types(agent_types, N)
-
-    @cached_property
-    def tracking(self) -> NonuniformTracking:
-        """Per-type, per-target β, δ, gains and feedforwards tracking x̂ (eq:abd-1init – eq:abd-3init)."""
-        return self.game.track(self.mean_path)
-
-    @cached_property
-    def _coef(self) -> PathCoefficients:
-        return self.game.coefficients(self.mean_path)
-
-    def cost_to_go(self, X0, agent_types=None) -> np.ndarray:
-        """(N, l) V_j^{θ_i}(x_i) = ½xᵀΓ_{j,0}^θx + β_{j,0}^θᵀx + δ_{j,0}^θ."""
-        X0 = self.game._check_states(X0)
-        return self.game._values(X0, self._types(agent_types, X0.shape[0]), self._coef)
-
-    def choice(self, X0, agent_types=None) -> np.ndarray:
-        """(N,) target picked by each agent (argmin_j V_j^{θ_i}, ties → lowest index; eq:daeinit)."""
-        return np.argmin(self.cost_to_go(X0, agent_types), axis=1)
-
-    def anticipated_cost(self, X0, agent_types=None) -> np.ndarray:
-        """(N,) cost each agent expects when the population mean is exactly x̂."""
-        return np.min(self.cost_to_go(X0, agent_types), axis=1)
-
-    def control(self, k: int, X, choice, agent_types=None) -> np.ndarray:
-        """(N, m) equilibrium control u = −K_{j,k}^θ x − f_{j,k}^θ (eq:ctrinit) with θ = agent_types, j = choice."""
-        X = np.asarray(X, dtype=float)
-        a = self._types(agent_types, X.shape[0])
-        ch = np.asarray(choice)
-        tr = self.tracking
-        return -np.einsum("nij,nj->ni", tr.gain[a, k, ch], X) - tr.feedforward[a, k, ch]
-
-    def rollout(self, X0, choice=None, agent_types=None) -> tuple[np.ndarray, np.ndarray]:
-        """Every agent plays its equilibrium feedback law from X0 (N, n).
-
-        Returns:
-            X: (K+1, N, n) states, U: (K, N, m) controls.
-        """
-        game = self.game
-        X0 = game._check_states(X0)
-        a = self._types(agent_types, X0.shape[0])
-        ch = self.choice(X0, a) if choice is None else np.asarray(choice)
-        K, N = game.steps, X0.shape[0]
-        tr = self.tracking
-        Ad, Bd = game.Ad[a], game.Bd[a]
-        X = np.empty((K + 1, N, game.n))
-        U = np.empty((K, N, game.m))
-        X[0] = X0
-        for k in range(K):
-            U[k] = -np.einsum("nij,nj->ni", tr.gain[a, k, ch], X[k]) - tr.feedforward[a, k, ch]
-            X[k + 1] = np.einsum("nij,nj->ni", Ad, X[k]) + np.einsum("nij,nj->ni", Bd, U[k])
-        return X, U
-
-    def __repr__(self) -> str:
-        stab = "" if self.stability is None else f", stability={self.stability:.3g}"
-        sbt = np.array2string(self.split_by_type, precision=4).replace("\n", "")
-        return (f"NonuniformEquilibrium(split={np.array2string(self.split, precision=4)}, split_by_type={sbt}, "
-                f"social_cost={self.social_cost:.6g}, residual={self.residual:.2e}{stab}, method={self.method!r})")
-

@@ -41,10 +41,11 @@ from math import comb, prod
 
 import numpy as np
 
+from ._blas import single_threaded_blas
 from .fixed_points import NoFixedPointError, simplex_lattice
 from .gaussian_polytope import StandardPolytope
-from .nonuniform import BasinStatistics, NonuniformEquilibrium, PathCoefficients, single_threaded_blas
 from .nonuniform_quadric import argmin_cells
+from .nonuniform_result import BasinStatistics, NonuniformEquilibrium, PathCoefficients
 from .populations import Empirical, Gaussian, GaussianMixture
 from .result import Equilibria
 

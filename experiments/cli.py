@@ -10,7 +10,7 @@ Commands and the functions they dispatch to (imported only when the command runs
 A command module may define ``add_arguments(parser)`` to add its own options to its subcommand;
 without it, ``solve`` / ``paper`` / ``render`` accept any extra arguments, passed on as
 ``args.extra``. For ``epsilon`` the options below are defined here and resolved into an
-:class:`experiments.config.EpsilonStudyConfig`, passed as ``args.study``: values given on the
+:class:`experiments.epsilon_study.EpsilonStudyConfig`, passed as ``args.study``: values given on the
 command line override those of ``--config`` (a file or a preset of ``experiments/presets/``).
 Sweep-time options that are not part of the study itself stay on ``args``: ``address``,
 ``resume``, ``overwrite``, ``progress``. Without ``--config`` and without any study option
@@ -28,11 +28,10 @@ import importlib
 import re
 import sys
 from collections.abc import Callable, Sequence
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from experiments.config import (
     ConfigError,
-    EpsilonStudyConfig,
     dumps_toml,
     from_mapping,
     load_mapping,
@@ -40,6 +39,9 @@ from experiments.config import (
     preset_path,
     to_mapping,
 )
+
+if TYPE_CHECKING:
+    from experiments.epsilon_study.tasks import EpsilonStudyConfig
 
 __all__ = ["COMMANDS", "build_parser", "epsilon_config_from_args", "main", "sweep_options"]
 
@@ -195,6 +197,8 @@ def epsilon_config_from_args(args: argparse.Namespace) -> EpsilonStudyConfig:
             f"(config presets: {', '.join(preset_names())}), or no study option at all for "
             f"the {DEFAULT_EPSILON_CONFIG} study"
         )
+    from experiments.epsilon_study.tasks import EpsilonStudyConfig
+
     config = from_mapping(EpsilonStudyConfig, mapping, where=where)
     _check_game_preset(config.preset)
     return config

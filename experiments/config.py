@@ -30,7 +30,6 @@ import sys
 import types
 import typing
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
 from typing import Any, Literal, TypeVar, Union
@@ -43,7 +42,6 @@ else:  # pragma: no cover - exercised on 3.10 only
 __all__ = [
     "CONFIG_SUFFIXES",
     "ConfigError",
-    "EpsilonStudyConfig",
     "dumps_toml",
     "dumps_yaml",
     "from_mapping",
@@ -429,15 +427,15 @@ def preset_path(name: str) -> Path:
     )
 
 
-def load_config(name_or_path: str | Path, cls: type[T] | None = None, **overrides: Any) -> T:
+def load_config(name_or_path: str | Path, cls: type[T], **overrides: Any) -> T:
     """Load and validate a config from a file path or the name of a shipped preset.
 
     ``name_or_path`` is taken as a path when it names an existing file or ends in ``.toml`` /
-    ``.yaml`` / ``.yml``; otherwise as a preset name (see :func:`preset_names`). ``cls`` defaults
-    to :class:`EpsilonStudyConfig`. Keyword ``overrides`` replace top-level keys of the file before
-    validation (``None`` values are ignored), which is how command-line options win over files.
+    ``.yaml`` / ``.yml``; otherwise as a preset name (see :func:`preset_names`). ``cls`` is the
+    config dataclass (e.g. :class:`experiments.epsilon_study.EpsilonStudyConfig`). Keyword
+    ``overrides`` replace top-level keys of the file before validation (``None`` values are
+    ignored), which is how command-line options win over files.
     """
-    cls = EpsilonStudyConfig if cls is None else cls  # type: ignore[assignment]
     path = Path(name_or_path)
     if not (path.is_file() or path.suffix.lower() in CONFIG_SUFFIXES):
         path = preset_path(str(name_or_path))
@@ -536,114 +534,3 @@ def save_config(config: Any, path: str | Path) -> Path:
         )
     path.write_text(text, encoding="utf-8")
     return path
-
-
-# ---------------------------------------------------------------------------------------------
-# The ε-Nash study (issue 7)
-# ---------------------------------------------------------------------------------------------
-
-Setting = Literal["known", "distribution"]
-
-
-@dataclass(frozen=True)
-class EpsilonStudyConfig:
-    """Parameters of an ε-Nash study: one run per (N, seed, setting, method).
-
-    Fields
-    ------
-    preset : name of the game preset (defined in ``equilibrium/presets.py``; not checked here).
-    n_agents : population sizes N (each >= 2).
-    seeds : run seeds, one run per seed; alternatively give ``n_seeds`` (and optionally
-        ``base_seed``) and the seeds become ``base_seed, ..., base_seed + n_seeds - 1``.
-    settings : ``"known"``: the agents know all initial states (paper section 3, fixed points of
-        F); ``"distribution"``: they only know the initial distribution (section 4, F_s).
-    methods : how ε is measured: ``"exact"`` (the exact best-response oracle) or an RL deviator
-        (``"ppo"``, ``"sac"``, ``"td3"``: residual form; ``"ppo_options"``: PPO over target options).
-    rl_profile : training budget of the RL deviators (``agents.profiles``: ``"quick"``, ``"full"``,
-        or ``"test"``, seconds per deviator, for smoke tests only).
-    rl_n_agents, rl_settings : the RL methods run only at those of ``n_agents`` / ``settings``
-        that are listed here (empty: all); the exact oracle always runs on the whole grid.
-    rl_n_seeds : the RL methods run only on the first ``rl_n_seeds`` seeds (None: all).
-    fit_min_n : smallest N used in the log-log fits of ε against N (the analysis, not the runs).
-    backend, workers : where the runs execute (see :func:`experiments.sweep.run_sweep`).
-    out : output directory of the sweep.
-    """
-
-    preset: str
-    n_agents: tuple[int, ...] = field(
-        default=(10, 100, 1000), metadata={"range": (2, None), "min_items": 1}
-    )
-    seeds: tuple[int, ...] = field(default=(), metadata={"range": (0, 2**63 - 1)})
-    n_seeds: int | None = field(default=None, metadata={"range": (1, None)})
-    base_seed: int = field(default=0, metadata={"range": (0, 2**63 - 1)})
-    settings: tuple[Setting, ...] = field(
-        default=("known", "distribution"), metadata={"min_items": 1}
-    )
-    methods: tuple[str, ...] = field(default=("exact",), metadata={"min_items": 1})
-    rl_profile: Literal["quick", "full", "test"] = "quick"
-    rl_n_agents: tuple[int, ...] = field(default=(), metadata={"range": (2, None)})
-    rl_settings: tuple[Setting, ...] = ()
-    rl_n_seeds: int | None = field(default=None, metadata={"range": (1, None)})
-    fit_min_n: int = field(default=2, metadata={"range": (2, None)})
-    backend: Literal["local", "ray"] = "local"
-    workers: int = field(default=2, metadata={"range": (1, None)})
-    out: str = "results/epsilon"
-
-    def __post_init__(self) -> None:
-        problems = []
-        if not self.preset:
-            problems.append("preset: must be a non-empty game preset name")
-        for name in ("n_agents", "seeds", "settings", "methods", "rl_n_agents", "rl_settings"):
-            values = getattr(self, name)
-            if len(set(values)) != len(values):
-                problems.append(f"{name}: duplicate values in {list(values)}")
-        if any(not m or m != m.strip() for m in self.methods):
-            problems.append(f"methods: names must be non-empty words, got {list(self.methods)}")
-        if self.n_seeds is not None:
-            expanded = tuple(range(self.base_seed, self.base_seed + self.n_seeds))
-            if self.seeds not in ((), expanded):
-                problems.append(
-                    f"seeds and n_seeds both given and inconsistent: seeds={list(self.seeds)}, "
-                    f"n_seeds={self.n_seeds}, base_seed={self.base_seed}; give one of them"
-                )
-            else:
-                # Canonical form: the explicit seed list (so equal studies compare equal).
-                object.__setattr__(self, "seeds", expanded)
-        elif not self.seeds:
-            object.__setattr__(self, "seeds", (self.base_seed,))
-        if not problems:
-            object.__setattr__(self, "n_seeds", None)
-            object.__setattr__(self, "base_seed", 0)
-        if problems:
-            raise ConfigError(problems)
-
-    def tasks(self) -> list:
-        """The study's runs as :class:`experiments.sweep.Task` objects, in a stable order.
-
-        Order: N (outer), then setting, then method, then seed (inner). Every task carries
-        ``preset``, ``n_agents``, ``setting``, ``method`` and ``rl_profile`` and the run seed
-        (the same seed for every method, so methods are compared on common random numbers).
-        Tasks of methods other than ``"exact"`` are kept only at ``rl_n_agents``,
-        ``rl_settings`` and the first ``rl_n_seeds`` seeds (when these are given).
-        """
-        from experiments.sweep import grid
-
-        tasks = grid(
-            {
-                "n_agents": self.n_agents,
-                "setting": self.settings,
-                "method": self.methods,
-            },
-            seeds=self.seeds,
-            constants={"preset": self.preset, "rl_profile": self.rl_profile},
-        )
-        rl_seeds = set(self.seeds[: self.rl_n_seeds] if self.rl_n_seeds else self.seeds)
-
-        def keep(t) -> bool:
-            return t["method"] == "exact" or (
-                (not self.rl_n_agents or t["n_agents"] in self.rl_n_agents)
-                and (not self.rl_settings or t["setting"] in self.rl_settings)
-                and t.seed in rl_seeds
-            )
-
-        return [t for t in tasks if keep(t)]

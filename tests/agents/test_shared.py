@@ -9,7 +9,7 @@ pytest.importorskip("supersuit")
 
 from agents.policies import rollout_env
 from agents.shared import SharedLearner, SharedTask, evaluate_shared, make_shared_vec_env, train_shared
-from equilibrium.exploitability import best_responses
+from equilibrium.oracle import best_responses
 
 
 @pytest.fixture(scope="module")

@@ -15,7 +15,6 @@ from hypothesis import strategies as st
 from experiments import cli
 from experiments.config import (
     ConfigError,
-    EpsilonStudyConfig,
     dumps_toml,
     from_mapping,
     load_config,
@@ -23,6 +22,7 @@ from experiments.config import (
     preset_names,
     save_config,
 )
+from experiments.epsilon_study import EpsilonStudyConfig
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -230,7 +230,7 @@ def test_toml_and_yaml_round_trip(cfg, tmp_path_factory):
     tmp = tmp_path_factory.mktemp("rt")
     for suffix in (".toml", ".yaml", ".yml"):
         path = save_config(cfg, tmp / f"c{suffix}")
-        assert load_config(path) == cfg, path.read_text()
+        assert load_config(path, EpsilonStudyConfig) == cfg, path.read_text()
 
 
 def test_toml_writer_output_is_parsed_back_by_tomllib(tmp_path):
@@ -241,34 +241,34 @@ def test_toml_writer_output_is_parsed_back_by_tomllib(tmp_path):
 
 @pytest.mark.parametrize("name", preset_names())
 def test_shipped_presets_load(name):
-    cfg = load_config(name)
+    cfg = load_config(name, EpsilonStudyConfig)
     assert isinstance(cfg, EpsilonStudyConfig) and cfg.tasks()
 
 
 def test_shipped_presets_exist_and_unknown_preset_suggests():
     assert {"epsilon_smoke", "epsilon_quick", "epsilon_paper"} <= set(preset_names())
     with pytest.raises(ConfigError, match="did you mean 'epsilon_smoke'"):
-        load_config("epsilon_smok")
+        load_config("epsilon_smok", EpsilonStudyConfig)
 
 
 def test_file_errors_name_the_file(tmp_path):
     bad = tmp_path / "bad.toml"
     bad.write_text("preset = \n")
     with pytest.raises(ConfigError, match=r"bad\.toml: invalid TOML"):
-        load_config(bad)
+        load_config(bad, EpsilonStudyConfig)
     typo = tmp_path / "typo.yaml"
     typo.write_text("preset: p\nworkers: two\n")
     with pytest.raises(ConfigError, match=r"typo\.yaml: workers: expected int, got 'two'"):
-        load_config(typo)
+        load_config(typo, EpsilonStudyConfig)
     with pytest.raises(ConfigError, match="not found"):
-        load_config(tmp_path / "missing.toml")
+        load_config(tmp_path / "missing.toml", EpsilonStudyConfig)
     with pytest.raises(ConfigError, match="unsupported config file type"):
         load_mapping(tmp_path / "x.json")
 
 
 def test_load_config_overrides(tmp_path):
     path = save_config(EpsilonStudyConfig(preset="p", workers=3), tmp_path / "c.toml")
-    assert load_config(path, workers=1, out=None).workers == 1
+    assert load_config(path, EpsilonStudyConfig, workers=1, out=None).workers == 1
 
 
 # --- command line -----------------------------------------------------------------------------
@@ -295,7 +295,7 @@ def test_cli_values_override_config_file(tmp_path):
 
 def test_cli_preset_config_address_and_errors():
     cfg = parse_epsilon("--config", "epsilon_smoke", "--methods", "exact", "ppo")
-    assert cfg.methods == ("exact", "ppo") and cfg.preset == load_config("epsilon_smoke").preset
+    assert cfg.methods == ("exact", "ppo") and cfg.preset == load_config("epsilon_smoke", EpsilonStudyConfig).preset
     args = cli.build_parser().parse_args(["epsilon", "--preset", "scalar_binary", "--address", "a"])
     assert cli.epsilon_config_from_args(args).backend == "ray"
     with pytest.raises(ConfigError, match="no game preset"):

@@ -12,9 +12,10 @@ from scipy import stats
 from equilibrium import Empirical, exploitability, interim_exploitability
 from equilibrium.presets import preset
 from experiments import cli
-from experiments.config import EpsilonStudyConfig, load_config
+from experiments.config import load_config
 from experiments.epsilon_study import (
     ROW_COLUMNS,
+    EpsilonStudyConfig,
     aggregate,
     analyze,
     epsilon_task,
@@ -251,7 +252,7 @@ def test_rl_filters_of_the_config_keep_exact_everywhere():
 def test_no_study_option_runs_the_quick_config():
     args = cli.build_parser().parse_args(["epsilon", "--workers", "1", "--out", "x"])
     cfg = cli.epsilon_config_from_args(args)
-    quick = load_config("epsilon_quick")
+    quick = load_config("epsilon_quick", EpsilonStudyConfig)
     assert cfg.preset == quick.preset and cfg.n_agents == quick.n_agents and cfg.out == "x"
     assert cfg.methods == quick.methods and cfg.seeds == quick.seeds
 

@@ -1,0 +1,88 @@
+"""Argument checks of the ε oracle (:mod:`equilibrium.oracle`)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..nonuniform import NonuniformGame
+
+
+def _check_n_agents(n_agents) -> int:
+    if isinstance(n_agents, bool) or not isinstance(n_agents, int | np.integer) or n_agents < 1:
+        raise ValueError(f"n_agents must be a positive integer, got {n_agents!r}")
+    return int(n_agents)
+
+
+def _check_agents(agents, N: int) -> np.ndarray:
+    if agents is None:
+        return np.arange(N)
+    a = np.atleast_1d(np.asarray(agents))
+    if a.ndim != 1 or a.size == 0 or not np.issubdtype(a.dtype, np.integer):
+        raise ValueError(f"agents must be a non-empty 1-D array of integer indices, got {agents!r}")
+    if a.min() < 0 or a.max() >= N:
+        raise ValueError(f"agents must be indices in [0, {N}), got min {a.min()} max {a.max()}")
+    return a.astype(np.int64)
+
+
+def _check_equilibrium(game, eq) -> None:
+    eg = getattr(eq, "game", None)
+    if eg is None or not hasattr(eq, "rollout"):
+        raise TypeError(f"eq must be an Equilibrium, got {type(eq).__name__}")
+    if eg is game:
+        return
+    if isinstance(game, NonuniformGame) or isinstance(eg, NonuniformGame):
+        if not (isinstance(game, NonuniformGame) and isinstance(eg, NonuniformGame)):
+            raise TypeError(f"eq was computed for a {type(eg).__name__}, the game given is a {type(game).__name__}")
+        same = (eg.steps == game.steps and eg.A.shape == game.A.shape and eg.B.shape == game.B.shape
+                and eg.targets.shape == game.targets.shape and np.array_equal(eg.A, game.A)
+                and np.array_equal(eg.B, game.B) and np.array_equal(eg.targets, game.targets)
+                and np.array_equal(eg.M, game.M) and (eg.q, eg.r, eg.T) == (game.q, game.r, game.T))
+        if not same:
+            raise ValueError("eq was computed for a different game than the one given "
+                             f"(eq.game: types={eg.n_types}, n={eg.n}, l={eg.l}, q={eg.q}, r={eg.r}, "
+                             f"M={eg.M.tolist()}, T={eg.T}, steps={eg.steps}; game: types={game.n_types}, n={game.n}, "
+                             f"l={game.l}, "
+                             f"q={game.q}, r={game.r}, M={game.M.tolist()}, T={game.T}, steps={game.steps})")
+        return
+    same = (eg.steps == game.steps and eg.A.shape == game.A.shape and eg.B.shape == game.B.shape
+            and eg.targets.shape == game.targets.shape and np.array_equal(eg.A, game.A)
+            and np.array_equal(eg.B, game.B) and np.array_equal(eg.targets, game.targets)
+            and (eg.q, eg.r, eg.M, eg.T) == (game.q, game.r, game.M, game.T))
+    if not same:
+        raise ValueError("eq was computed for a different game than the one given "
+                         f"(eq.game: n={eg.n}, l={eg.l}, q={eg.q}, r={eg.r}, M={eg.M}, T={eg.T}, "
+                         f"steps={eg.steps}; game: n={game.n}, l={game.l}, q={game.q}, r={game.r}, "
+                         f"M={game.M}, T={game.T}, steps={game.steps})")
+
+
+def _check_trajectory_nonuniform(game, X, U) -> tuple[np.ndarray, np.ndarray]:
+    X = np.asarray(X, dtype=float)
+    U = np.asarray(U, dtype=float)
+    K = game.steps
+    if X.ndim != 3 or X.shape[0] != K + 1 or X.shape[2] != game.n:
+        raise ValueError(f"X must have shape ({K + 1}, N, {game.n}), got {X.shape}")
+    if U.shape != (K, X.shape[1], game.m):
+        raise ValueError(f"U must have shape ({K}, {X.shape[1]}, {game.m}), got {U.shape}")
+    if not (np.all(np.isfinite(X)) and np.all(np.isfinite(U))):
+        raise ValueError("trajectories must be finite (no NaN or inf)")
+    return X, U
+
+
+def _check_dynamics(game, X, U, idx, types=None) -> None:
+    """Each evaluated agent's given trajectory must satisfy x_{k+1} = Ad x_k + Bd u_k (Ad_θ, Bd_θ of
+    its type ``types`` for a NonuniformGame)."""
+    if types is None:
+        pred = X[:-1] @ game.Ad.T + U @ game.Bd.T
+    else:
+        pred = np.empty_like(X[1:])
+        for th in np.unique(types):  # loop over types
+            s = np.flatnonzero(types == th)
+            pred[:, s] = X[:-1, s] @ game.Ad[th].T + U[:, s] @ game.Bd[th].T
+    err = np.abs(X[1:] - pred)
+    scale = 1.0 + np.abs(X[1:]).max(initial=0.0) + np.abs(pred).max(initial=0.0)
+    worst = float(err.max(initial=0.0))
+    if worst > 1e-9 * scale:
+        k, a, _ = np.unravel_index(int(np.argmax(err)), err.shape)
+        agent = idx.start + int(a) if isinstance(idx, slice) else int(idx[a])
+        raise ValueError("trajectories: X must follow the dynamics X[k+1] = X[k] Adᵀ + U[k] Bdᵀ for the "
+                         f"evaluated agents; agent {agent} at step {k} is off by {worst:.3g}")
