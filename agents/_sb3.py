@@ -100,3 +100,21 @@ def load_vecnormalize(path, make_venv):
     vecnorm.training = False
     vecnorm.norm_reward = False
     return vecnorm
+
+
+def progress_callback(report, total: int):
+    """An SB3 callback calling ``report(num_timesteps, total)`` after every env step (the reporter
+    rate-limits itself) and ``report(total, total)`` at the end; None if ``report`` is None."""
+    if report is None:
+        return None
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    class _Progress(BaseCallback):
+        def _on_step(self) -> bool:
+            report(int(self.model.num_timesteps), int(total))
+            return True
+
+        def _on_training_end(self) -> None:
+            report(int(total), int(total))
+
+    return _Progress()

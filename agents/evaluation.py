@@ -91,7 +91,7 @@ class PairedEvaluation:
     ``deviator_cost_mean``, ``equilibrium_cost_mean``, ``best_response_cost_mean``; ``level``;
     ``label`` (free text: algorithm, N, …); ``extra`` (anything else, e.g. training metadata).
 
-    One-step ceiling (:mod:`equilibrium.ceiling`; when the episodes report it, else None / NaN):
+    One-step ceiling (:mod:`equilibrium.oracle.ceiling`; when the episodes report it, else None / NaN):
     ``ceiling_gain`` (E,) per episode, ``ceiling_gain_mean``, ``ceiling_share`` = gain_mean /
     ceiling_gain_mean with its delta-method interval ``ceiling_share_ci_low``, ``ceiling_share_ci_high``,
     and ``ceiling_recovery`` = ceiling_gain_mean / exact_gain_mean (the share of ε a causal deviator can

@@ -5,7 +5,7 @@ the equilibrium's (most of ε at small N) and steering differently once the targ
 tracking the *realized* mean of the others instead of the anticipated x̂ (most of ε at large N).
 :mod:`agents.target_options` learns only the first, the residual form of
 :class:`~agents.deviators.ResidualAction` mostly the second. :class:`HybridTargetResidual` gives one
-learner both, with the structure of the one-step ceiling (:mod:`equilibrium.ceiling`):
+learner both, with the structure of the one-step ceiling (:mod:`equilibrium.oracle.ceiling`):
 
 * at k < k_d (``decision_step``, 1 by default) the deviator plays its equilibrium law (eq:ctr), so
   at the decision it has seen x̄_0 and x̄_1, which reveal the others' mean initial state and how

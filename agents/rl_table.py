@@ -235,7 +235,7 @@ def markdown(results: dict) -> str:
             "the gain of picking, in every episode, the cheapest target option (the equilibrium's tracking "
             "law towards one target, kept for the whole episode), the best a `ppo_options` deviator can do. "
             "One-step ceiling: the mean gain of playing the equilibrium control at k = 0 and the exact best "
-            "response from k = 1 on (`equilibrium.ceiling`; in parentheses its share of the exact gain); "
+            "response from k = 1 on (`equilibrium.oracle.ceiling`; in parentheses its share of the exact gain); "
             "ceiling share = gain / ceiling gain (delta method). Deviator names are those of `agents.methods`. "
             "Switch rate: fraction of episodes in which the deviator ends nearest another target than its "
             "equilibrium one (in parentheses: the exact best response).")

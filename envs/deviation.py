@@ -70,7 +70,7 @@ The final step's info (and, where already known, the reset info) also has:
 * ``best_response_cost``: min over the deviator's controls of J_d, exact (the ε oracle);
 * ``exact_gain`` = equilibrium_cost − best_response_cost = ε_d ≥ 0; ``gain`` = equilibrium_cost −
   deviator_cost (final step only); ``recovery`` = gain / exact_gain (NaN if exact_gain = 0).
-* ``ceiling_cost``, ``ceiling_gain`` (uniform games): the one-step ceiling of :mod:`equilibrium.ceiling`,
+* ``ceiling_cost``, ``ceiling_gain`` (uniform games): the one-step ceiling of :mod:`equilibrium.oracle.ceiling`,
   the cost of playing the equilibrium control at k = 0 and the exact best response from k = 1 on
   (what a causal deviator can reach once x̄ is observed), and equilibrium_cost − ceiling_cost ∈ [0, ε_d].
 
@@ -165,7 +165,7 @@ from gymnasium import spaces
 from scipy.stats import chi2
 
 from equilibrium import Empirical, Equilibrium, Game, Gaussian, GaussianMixture, NonuniformGame, best_responses
-from equilibrium.ceiling import one_step_ceiling
+from equilibrium.oracle import one_step_ceiling
 from equilibrium.presets import DEFAULT_PRESET
 from equilibrium.presets import preset as get_preset
 from equilibrium.presets_nonuniform import NONUNIFORM_PRESETS, nonuniform_preset
@@ -458,7 +458,7 @@ class CollectiveChoiceDeviationEnv(gym.Env):
 
     def _oracle(self, X, U, agents, types):
         """(ExploitabilityResult, CeilingResult or None) of ``agents`` (None: all) from one backward sweep:
-        the exact best response and, in a uniform game, the one-step ceiling (:mod:`equilibrium.ceiling`)."""
+        the exact best response and, in a uniform game, the one-step ceiling (:mod:`equilibrium.oracle.ceiling`)."""
         if self.nonuniform:
             return best_responses(self.game, trajectories=(X, U), agents=agents, **self._types_kw(types)), None
         ceil = one_step_ceiling(self.game, trajectories=(X, U), agents=agents)

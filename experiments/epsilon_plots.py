@@ -108,12 +108,13 @@ def plot_epsilon_vs_n(analysis: Any, path: str | Path) -> Path | None:
 
 
 def plot_rl_vs_n(analysis: Any, path: str | Path) -> Path | None:
-    """RL gain, exact gain and recovery share vs N (module docstring); None without RL rows."""
+    """RL gain, one-step ceiling, exact gain and recovery share vs N (module docstring); None without RL rows."""
     rl = [r for r in analysis.summary if r["method"] != "exact"]
     if not rl:
         return None
     fig, (ax_gain, ax_share) = _figure(size=(11.0, 4.5), ncols=2)
-    colors = {"ppo": "tab:red", "sac": "tab:purple", "td3": "tab:brown", "ppo_options": "tab:green"}
+    colors = {"ppo_hybrid": "tab:red", "sac_hybrid": "tab:purple", "td3_hybrid": "tab:brown",
+              "ppo_options": "tab:green", "ppo_residual": "tab:orange"}
     styles = {"known": ("o", "-"), "distribution": ("s", "--")}
     exact_done = set()
     for (method, setting) in sorted({(r["method"], r["setting"]) for r in rl}):
@@ -127,11 +128,17 @@ def plot_rl_vs_n(analysis: Any, path: str | Path) -> Path | None:
             lo, hi = _values(rows, f"{stat}_ci_low"), _values(rows, f"{stat}_ci_high")
             err = [np.where(np.isfinite(lo), y - lo, 0.0), np.where(np.isfinite(hi), hi - y, 0.0)]
             ax.errorbar(N, y, yerr=err, color=color, marker=marker, ls=ls, ms=5, capsize=2,
-                        label=f"{method.upper()}, {setting}")
+                        label=f"{method}, {setting}")
         if setting not in exact_done:
             y = _values(rows, "exact_gain")
             ax_gain.plot(N, y, color="k", marker=marker, ls=ls, ms=4, lw=1,
-                         label=f"exact best response, {setting}")
+                         label=f"exact best response (ε), {setting}")
+            c = _values(rows, "ceiling_gain")
+            if np.any(np.isfinite(c)):
+                ax_gain.plot(N, c, color="0.5", marker=marker, ls=":", ms=4, lw=1,
+                             label=f"one-step ceiling, {setting}")
+                ax_share.plot(N, c / y, color="0.5", marker=marker, ls=":", ms=4, lw=1,
+                              label=f"one-step ceiling / ε, {setting}")
             exact_done.add(setting)
     ticks = sorted({r["N"] for r in rl})
     for ax in (ax_gain, ax_share):

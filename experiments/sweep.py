@@ -864,6 +864,8 @@ def _execute(
     """Run ``to_run`` on the chosen backend, writing each record as soon as it arrives."""
     from tqdm.auto import tqdm
 
+    from experiments.progress import ENV_VAR, ProgressWatcher
+
     n_errors = 0
     bar = tqdm(
         total=n_total,
@@ -873,6 +875,24 @@ def _execute(
         unit="task",
         dynamic_ncols=True,
     )
+    # long tasks (RL trainings) report their progress through files; one status line under the bar
+    watcher = status = None
+    previous = os.environ.get(ENV_VAR)
+    if progress:
+        progress_dir = out_dir / "progress"
+        progress_dir.mkdir(parents=True, exist_ok=True)
+        for stale in progress_dir.glob("*.json"):
+            stale.unlink()
+        os.environ[ENV_VAR] = str(progress_dir)  # inherited by the pool's / local Ray's workers
+        status = tqdm(total=0, position=1, bar_format="{desc}", dynamic_ncols=True, leave=False)
+
+        def show(lines: list[str]) -> None:
+            status.set_description_str(" | ".join(lines))
+
+        watcher = ProgressWatcher(progress_dir, show)
+        watcher.start()
+    else:
+        os.environ.pop(ENV_VAR, None)  # --no-progress: tasks stay quiet
     try:
         with make_backend(**backend_kwargs) as executor:
             run_info["backend"] = executor.describe()
@@ -893,4 +913,11 @@ def _execute(
                     bar.set_postfix(errors=n_errors)
                 bar.update(1)
     finally:
+        if watcher is not None:
+            watcher.stop()
+            status.close()
+        if previous is None:
+            os.environ.pop(ENV_VAR, None)
+        else:
+            os.environ[ENV_VAR] = previous
         bar.close()

@@ -81,6 +81,7 @@ Scope and exactness
   of the closed form.
 """
 
+from .ceiling import CeilingResult, one_step_ceiling
 from .gains import DeviationGains, deviation_gains
 from .interim import interim_exploitability
 from .monte_carlo import InterimEstimate, interim_monte_carlo
@@ -88,6 +89,7 @@ from .realized import best_responses, exploitability
 from .sweep import ExploitabilityResult
 
 __all__ = [
+    "CeilingResult",
     "DeviationGains",
     "ExploitabilityResult",
     "InterimEstimate",
@@ -96,4 +98,5 @@ __all__ = [
     "exploitability",
     "interim_exploitability",
     "interim_monte_carlo",
+    "one_step_ceiling",
 ]

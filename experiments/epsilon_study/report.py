@@ -29,6 +29,7 @@ _EXACT_TABLE = (
 _RL_TABLE = (
     "setting", "method", "N", "n_seeds", "rl_gain", "rl_gain_ci_low", "rl_gain_ci_high",
     "exact_gain", "recovery_share", "recovery_share_ci_low", "recovery_share_ci_high",
+    "ceiling_gain", "ceiling_share", "ceiling_share_ci_low", "ceiling_share_ci_high",
     "train_steps", "train_env_steps",
 )
 _SLOPE_TABLE = (

@@ -26,6 +26,8 @@ AGGREGATED = (
     "rl_gain",
     "exact_gain",
     "recovery_share",
+    "ceiling_gain",
+    "ceiling_share",
     "train_steps",
     "wall_time_s",
 )
@@ -37,7 +39,7 @@ GEOMETRIC = (
 )
 
 #: RL statistics whose row carries an episode-level interval (used for single-seed groups).
-_EPISODE_CI = ("rl_gain", "exact_gain", "recovery_share")
+_EPISODE_CI = ("rl_gain", "exact_gain", "recovery_share", "ceiling_share")
 
 #: (setting, statistic) pairs fitted against N on log-log axes (exact method).
 SLOPE_STATISTICS = (
@@ -133,7 +135,7 @@ def aggregate(rows: Iterable[Mapping[str, Any]], level: float = 0.95) -> list[di
 
     ``rows``: flat result rows (``SweepResult.rows`` or ``results.csv``); rows whose status is not
     "ok" are ignored. ``recovery_share`` is aggregated as the ratio of the seed-mean gains,
-    mean(rl_gain) / mean(exact_gain), with a delta-method interval (ratios of means: the exact gain
+    mean(rl_gain) / mean(exact_gain) (``ceiling_share``: mean(rl_gain) / mean(ceiling_gain)), with a delta-method interval (ratios of means: the exact gain
     is small on some seeds). A group with a single seed has no interval over seeds; for
     ``rl_gain``, ``exact_gain`` and ``recovery_share`` it then gets that run's interval over its
     paired evaluation episodes (evaluation noise only, not training variability). Returns rows
@@ -156,10 +158,11 @@ def aggregate(rows: Iterable[Mapping[str, Any]], level: float = 0.95) -> list[di
         agg: dict[str, Any] = {"setting": setting, "method": method, "N": n, "n_seeds": len(members)}
         for stat in AGGREGATED:
             values = [_number(r.get(stat)) for r in members]
-            if stat == "recovery_share":
+            if stat in ("recovery_share", "ceiling_share"):
                 m, lo, hi = _ratio_ci(
                     [_number(r.get("rl_gain")) for r in members],
-                    [_number(r.get("exact_gain")) for r in members],
+                    [_number(r.get("exact_gain" if stat == "recovery_share" else "ceiling_gain"))
+                     for r in members],
                     level,
                 )
             else:

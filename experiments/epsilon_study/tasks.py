@@ -10,16 +10,14 @@ from typing import Any, Literal
 
 import numpy as np
 
+from agents.methods import METHODS as _RL_REGISTRY
 from experiments.config import ConfigError
 from experiments.sweep import Task, grid
 
 SETTINGS = ("known", "distribution")
 EXACT = "exact"
-RL_METHODS = ("ppo", "sac", "td3", "ppo_options")
-
-#: The stable-baselines3 algorithm of each RL method; "ppo_options" is PPO on the task with
-#: ``agents.deviators.TARGET_OPTIONS_FORM``, the others the task's default residual form.
-_RL_ALGO: dict[str, str] = {"ppo": "ppo", "sac": "sac", "td3": "td3", "ppo_options": "ppo"}
+#: The RL deviators: the names of the method registry (``agents.methods``; one name = one recipe).
+RL_METHODS = tuple(_RL_REGISTRY)
 
 _QUANTILES = (("q50", 0.5), ("q90", 0.9), ("q99", 0.99))
 _EPS_STATS = ("mean", "max", *(name for name, _ in _QUANTILES))
@@ -52,7 +50,11 @@ ROW_COLUMNS = (
     "rl_deviator_cost_mean",
     "rl_equilibrium_cost_mean",
     "eval_episodes",
-    "train_steps",  # learner steps: env steps, or decisions for "ppo_options"
+    "ceiling_gain",  # one-step ceiling (equilibrium.oracle.ceiling) on the same evaluation episodes
+    "ceiling_share",  # rl_gain / ceiling_gain
+    "ceiling_share_ci_low",
+    "ceiling_share_ci_high",
+    "train_steps",  # learner steps: env steps, or decisions for "ppo_options" / "ppo_hybrid"
     "train_env_steps",  # env steps (decisions × K for "ppo_options")
     "train_time_s",
     "wall_time_s",
@@ -79,7 +81,8 @@ class EpsilonStudyConfig:
     settings : ``"known"``: the agents know all initial states (paper section 3, fixed points of
         F); ``"distribution"``: they only know the initial distribution (section 4, F_s).
     methods : how ε is measured: ``"exact"`` (the exact best-response oracle) or an RL deviator
-        (``"ppo"``, ``"sac"``, ``"td3"``: residual form; ``"ppo_options"``: PPO over target options).
+        (a name of the registry ``agents.methods``, e.g. ``"ppo_hybrid"``, ``"ppo_options"``,
+        ``"ppo_residual"``).
     rl_profile : training budget of the RL deviators (``agents.profiles``: ``"quick"``, ``"full"``,
         or ``"test"``, seconds per deviator, for smoke tests only).
     rl_n_agents, rl_settings : the RL methods run only at those of ``n_agents`` / ``settings``
@@ -321,9 +324,12 @@ def _rl_row(task: Task, preset_name: str, setting: str, method: str, X0: np.ndar
     if eq is None:
         return row
     row.update(_equilibrium_fields(eq, X0, n_eq))
+    from experiments.progress import task_reporter
+
+    report = task_reporter(task.task_id, f"{method} N={X0.shape[0]} {setting} seed {task.seed}")
     row.update(rl_evaluation(
         method, game, eq, X0, setting=setting, seed=task.seed, profile=task["rl_profile"],
-        preset_name=preset_name,
+        preset_name=preset_name, progress=report,
     ))
     return row
 
@@ -347,27 +353,31 @@ def _eval_seed(seed: int) -> int:
 
 
 def rl_evaluation(method: str, game, eq, X0: np.ndarray, *, setting: str, seed: int,
-                  profile: str, preset_name: str | None = None) -> dict[str, Any]:
-    """Train an RL deviator (``agents.deviators.train_deviator``) and evaluate it paired.
+                  profile: str, preset_name: str | None = None, progress=None) -> dict[str, Any]:
+    """Train the registered RL method ``method`` (``agents.methods.train_method``) and evaluate it paired.
 
     ``known``: the deviation env in "fixed" mode with this X0 (drawn from ``x0_seed(seed, N)``,
     checked) and the Empirical(X0) equilibrium, a deviator index drawn per episode; ``distribution``:
     "resample" mode, X0 ~ P0 per episode, the Gaussian equilibrium. Both: the others play the
     lowest-social-cost equilibrium (``selection=0``), the deviator task's default observation and
     residual form, training seeded with ``seed``, evaluation episodes seeded from
-    :func:`_eval_seed` (independent across the study's seeds). Returns the RL columns of a row.
+    :func:`_eval_seed` (independent across the study's seeds). ``progress``: an optional
+    ``report(done, total)`` called during training (:mod:`experiments.progress`). Returns the RL
+    columns of a row, with the one-step ceiling of the same evaluation episodes.
     """
-    from agents.deviators import TARGET_OPTIONS_FORM, DeviationTask, evaluate_deviator, train_deviator
+    from agents import _sb3
+    from agents.deviators import DeviationTask, evaluate_deviator
+    from agents.methods import method as get_method
+    from agents.methods import train_method
     from agents.profiles import profile as get_profile
 
     N = int(X0.shape[0])
     preset_name = preset_name or _preset_of(game)
     mode = "fixed" if setting == "known" else "resample"
-    algo = _RL_ALGO[method]
-    form = TARGET_OPTIONS_FORM if method == "ppo_options" else {}
-    dtask = DeviationTask(
-        n_agents=N, preset=preset_name, initial_states=mode, x0_seed=x0_seed(seed, N), selection=0, **form
-    )
+    rl = get_method(method)
+    base_task = DeviationTask(n_agents=N, preset=preset_name, initial_states=mode, x0_seed=x0_seed(seed, N),
+                              selection=0)
+    dtask = rl.task(base_task)
     env = dtask.make_env()
     base = env.unwrapped
     if mode == "fixed" and not np.array_equal(base.fixed_initial_states, X0):
@@ -378,7 +388,8 @@ def rl_evaluation(method: str, game, eq, X0: np.ndarray, *, setting: str, seed: 
             f"(split {eq.split})"
         )
     prof = get_profile(profile)
-    deviator = train_deviator(dtask, algo, prof, seed=int(seed))
+    total = int(prof.timesteps[rl.budget_key()])
+    deviator = train_method(rl, base_task, prof, seed=int(seed), callback=_sb3.progress_callback(progress, total))
     ev = evaluate_deviator(deviator, n_episodes=prof.eval_episodes, eval_seed=_eval_seed(seed), env=env)
     return {
         "rl_gain": ev.gain_mean,
@@ -392,6 +403,10 @@ def rl_evaluation(method: str, game, eq, X0: np.ndarray, *, setting: str, seed: 
         "recovery_share_ci_high": ev.recovery_ci_high,
         "rl_deviator_cost_mean": ev.deviator_cost_mean,
         "rl_equilibrium_cost_mean": ev.equilibrium_cost_mean,
+        "ceiling_gain": ev.ceiling_gain_mean,
+        "ceiling_share": ev.ceiling_share,
+        "ceiling_share_ci_low": ev.ceiling_share_ci_low,
+        "ceiling_share_ci_high": ev.ceiling_share_ci_high,
         "eval_episodes": ev.n_episodes,
         "train_steps": int(deviator.timesteps),
         "train_env_steps": int(deviator.extra.get("env_steps", deviator.timesteps)),

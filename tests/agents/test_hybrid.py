@@ -2,7 +2,7 @@
 
 Independent references: the equilibrium's own cost (Game.cost of the joint rollout, through the env's
 ``equilibrium_cost``), a replay of the same controls in the bare deviation env, and the one-step
-ceiling of equilibrium.ceiling (itself tested against a brute-force least-squares solve).
+ceiling of equilibrium.oracle.ceiling (itself tested against a brute-force least-squares solve).
 """
 
 from __future__ import annotations
@@ -66,7 +66,7 @@ def test_spaces_and_checkers():
 
 
 def test_switch_by_scores_and_scale():
-    env = _task(2).make_env(dtype=np.float64)
+    env = _task(2, hybrid_plan=False).make_env(dtype=np.float64)
     _, info = env.reset(seed=1)
     c = info["equilibrium_target"]
     a = np.zeros(4)

@@ -1,4 +1,4 @@
-"""Tests of the one-step ceiling (equilibrium.ceiling) against an independent brute-force solve.
+"""Tests of the one-step ceiling (equilibrium.oracle.ceiling) against an independent brute-force solve.
 
 Reference: agent i keeps its given controls u_0 … u_{k0−1}; its remaining controls u_{k0} … u_{K−1}
 are stacked into one vector, the trajectory x_k = Ad^k x_0 + Σ_{t<k} Ad^{k−1−t} Bd u_t is linear in
@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from equilibrium import Game, Gaussian, NonuniformGame, best_responses, controllability_rank
-from equilibrium.ceiling import one_step_ceiling
+from equilibrium.oracle import one_step_ceiling
 from equilibrium.presets import preset
 
 

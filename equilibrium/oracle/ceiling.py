@@ -1,6 +1,6 @@
 """The one-step ceiling: the best deviation that plays the given control for the first steps.
 
-The exact ε of :mod:`equilibrium.exploitability` is a hindsight quantity: the oracle knows every
+The exact ε of :mod:`equilibrium.oracle` is a hindsight quantity: the oracle knows every
 agent's initial state, so its best response already deviates at k = 0. A *causal* deviator (one that
 observes the realized mean x̄_k, not the others' states) cannot do that in general, but the others
 follow known linear laws (eq:ctr), so one observation of x̄ reveals what it needs. The **one-step
@@ -12,7 +12,7 @@ ceiling** is the cost of the deviation that
 a restricted deviation, so ε_i ≥ ceiling gain ≥ 0. More generally ``commit_steps`` = k₀ ∈ {0, …, K}
 keeps the given controls for k < k₀ (k₀ = 0 is the exact best response, k₀ = K the given policy).
 
-Mathematics (module docstring of :mod:`equilibrium.exploitability`, same notation)
+Mathematics (module docstring of :mod:`equilibrium.oracle`, same notation)
 --------------------------------------------------------------------------------
 With the deviator's value functions V^j_k(x) of target j (weight q' = q (1 − 1/N)², tracking the
 others' mean z_i), the one-step identity
@@ -40,16 +40,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .exploitability import (
-    ExploitabilityResult,
-    _check_agents,
-    _check_dynamics,
-    _finish,
-    _others_mean,
-    _sweep,
-    deviation_gains,
-)
-from .nonuniform import NonuniformGame
+from ..nonuniform import NonuniformGame
+from ._checks import _check_agents, _check_dynamics
+from .gains import deviation_gains
+from .sweep import ExploitabilityResult, _finish, _others_mean, _sweep
 
 __all__ = ["CeilingResult", "one_step_ceiling"]
 
@@ -59,7 +53,7 @@ class CeilingResult:
     """The one-step ceiling of the evaluated agents (module docstring).
 
     Attributes (A agents evaluated, l targets):
-        exploitability: the :class:`~equilibrium.exploitability.ExploitabilityResult` of the same sweep
+        exploitability: the :class:`~equilibrium.oracle.ExploitabilityResult` of the same sweep
             (equilibrium cost, exact best response, ε).
         commit_steps: k₀, the number of given controls kept.
         ceiling_cost: (A,) min_j J^j_{k₀}.
@@ -82,7 +76,7 @@ def one_step_ceiling(game, *, trajectories, agents=None, commit_steps: int = 1) 
     Args:
         game: a uniform :class:`~equilibrium.game.Game`.
         trajectories: (X (K+1, N, n), U (K, N, m)) what every agent does (as in
-            :func:`~equilibrium.exploitability.best_responses`; the others' trajectories must not react
+            :func:`~equilibrium.oracle.best_responses`; the others' trajectories must not react
             to agent i for the result to be exact).
         agents: indices of the agents to evaluate (default all N).
         commit_steps: k₀ in {0, …, K}; 1 is the one-step ceiling of a causal deviator.
