@@ -4,9 +4,11 @@
 >>> env = collective_choice_v0.parallel_env()
 
 Importing this package also registers the single-deviator Gymnasium environment
-``collective_choice/Deviation-v0`` (:mod:`envs.deviation`), so ``gymnasium.make`` finds it.
+``collective_choice/Deviation-v0`` (:mod:`envs.deviation`), so ``gymnasium.make`` finds it, and its
+natively vectorized form (:mod:`envs.deviation_vector`) for ``gymnasium.make_vec(...,
+vectorization_mode="vector_entry_point")``.
 """
 
-from . import collective_choice_v0, deviation
+from . import collective_choice_v0, deviation, deviation_vector
 
-__all__ = ["collective_choice_v0", "deviation"]
+__all__ = ["collective_choice_v0", "deviation", "deviation_vector"]

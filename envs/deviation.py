@@ -101,7 +101,7 @@ CollectiveChoiceDeviationEnv(n_agents=None, *, game=None, preset=None, populatio
                              initial_states=None, X0=None, x0_seed=0, deviator=None,
                              equilibrium=None, selection=0, others=None, observation="local",
                              action_scale=None, dtype=np.float32, render_mode=None,
-                             agent_types=None, deviator_type=None, oracle=True)
+                             agent_types=None, deviator_type=None, oracle=True, reward_scale=1.0)
 ```
 
 * ``n_agents``: N ≥ 2 (default the preset's, or ``len(X0)``).
@@ -120,6 +120,8 @@ CollectiveChoiceDeviationEnv(n_agents=None, *, game=None, preset=None, populatio
 * ``observation``: a mode of the table; ``action_scale``: (m,) or scalar b; ``dtype``: of the spaces.
 * ``agent_types``, ``deviator_type``: NonuniformGame only (Nonuniform populations).
 * ``oracle``: compute the exact best response of every episode at reset (Rewards; False for training).
+* ``reward_scale``: c > 0, rewards are −c × the step's cost (default 1: Σ rewards = −J_d exactly); the
+  costs in ``info`` are never scaled.
 
 ## Nonuniform populations (paper section 5)
 
@@ -180,6 +182,62 @@ def _obs_size(mode: str, n: int, l: int) -> int:
             "target": 2 * n + l + 1}[mode]
 
 
+NEEDS_MEAN = ("mean", "full", "target")
+"""The modes whose observation holds the realized mean x̄_k."""
+
+
+def fill_observations(obs: np.ndarray, mode: str, n: int, *, x, tau, mean=None, z0=None, split=None,
+                      anticipated=None, target=None) -> np.ndarray:
+    """Fill the rows of ``obs`` (B, size) with B deviation observations of ``mode`` (table above).
+
+    The single env (B = 1) and :mod:`envs.deviation_vector` both build their observations here.
+
+    Args:
+        x: (B, n) the deviators' states; tau: k/K (scalar or (B,)); mean: (B, n) x̄_k (modes in
+            :data:`NEEDS_MEAN`); z0: (B, n) the others' initial mean; split: (l,) λ; anticipated:
+            (n,) x̂_k; target: (B,) integer equilibrium targets (mode "target").
+    """
+    obs[:, :n] = x
+    obs[:, n] = tau
+    if mode == "mean":
+        obs[:, n + 1:] = mean
+    elif mode == "paper":
+        obs[:, n + 1:2 * n + 1] = z0
+        obs[:, 2 * n + 1:] = split
+    elif mode == "full":
+        s, l = n + 1, np.shape(split)[0]
+        obs[:, s:s + n] = mean
+        obs[:, s + n:s + 2 * n] = z0
+        obs[:, s + 2 * n:s + 2 * n + l] = split
+        obs[:, s + 2 * n + l:] = anticipated
+    elif mode == "target":
+        obs[:, n + 1:2 * n + 1] = mean
+        obs[:, 2 * n + 1:] = 0.0
+        obs[np.arange(obs.shape[0]), 2 * n + 1 + np.asarray(target)] = 1.0
+    return obs
+
+
+def check_reward_scale(reward_scale) -> float:
+    """``reward_scale`` as a positive finite float (rewards are −reward_scale × the step's cost)."""
+    if isinstance(reward_scale, bool) or not isinstance(reward_scale, int | float | np.floating | np.integer) \
+            or not np.isfinite(reward_scale) or reward_scale <= 0:
+        raise ValueError(f"reward_scale must be a positive finite number, got {reward_scale!r}")
+    return float(reward_scale)
+
+
+def observation_space(mode: str, n: int, l: int, dtype) -> spaces.Box:
+    """The Box of one deviation observation (unbounded states and means, [0, 1] for τ, λ and e_c)."""
+    size = _obs_size(mode, n, l)
+    low, high = np.full(size, -np.inf), np.full(size, np.inf)
+    low[n], high[n] = 0.0, 1.0
+    if mode in ("paper", "full"):
+        s = 2 * n + 1 if mode == "paper" else 3 * n + 1
+        low[s:s + l], high[s:s + l] = 0.0, 1.0
+    elif mode == "target":
+        low[2 * n + 1:], high[2 * n + 1:] = 0.0, 1.0
+    return spaces.Box(low.astype(dtype), high.astype(dtype), dtype=dtype)
+
+
 class CollectiveChoiceDeviationEnv(gym.Env):
     """Single-deviator Gymnasium env of the collective-choice game (module docstring)."""
 
@@ -190,7 +248,7 @@ class CollectiveChoiceDeviationEnv(gym.Env):
                  x0_seed: int = 0, deviator: int | None = None, equilibrium: Equilibrium | None = None,
                  selection: int = 0, others=None, observation: str = "local", action_scale=None,
                  dtype=np.float32, render_mode: str | None = None, agent_types=None,
-                 deviator_type: int | None = None, oracle: bool = True):
+                 deviator_type: int | None = None, oracle: bool = True, reward_scale: float = 1.0):
         if render_mode is not None:
             raise ValueError(f"render_mode must be None (this env does not render), got {render_mode!r}")
         self.render_mode = None
@@ -277,6 +335,7 @@ class CollectiveChoiceDeviationEnv(gym.Env):
                                          f"= {deviator_type}")
         if observation not in MODES:
             raise ValueError(f"observation must be one of {MODES}, got {observation!r}")
+        self.reward_scale = check_reward_scale(reward_scale)
         if not isinstance(oracle, bool | np.bool_):
             raise TypeError(f"oracle must be a bool, got {type(oracle).__name__}")
         dtype = np.dtype(dtype)
@@ -316,16 +375,7 @@ class CollectiveChoiceDeviationEnv(gym.Env):
         self.action_scale = np.asarray(scale, dtype=np.float64)
         self.action_scale.setflags(write=False)
         self.action_space = spaces.Box(-1.0, 1.0, shape=(game.m,), dtype=np.float32)
-        n, l = game.n, game.l
-        size = _obs_size(observation, n, l)
-        low, high = np.full(size, -np.inf), np.full(size, np.inf)
-        low[n], high[n] = 0.0, 1.0
-        if observation in ("paper", "full"):
-            s = 2 * n + 1 if observation == "paper" else 3 * n + 1
-            low[s:s + l], high[s:s + l] = 0.0, 1.0
-        elif observation == "target":
-            low[2 * n + 1:], high[2 * n + 1:] = 0.0, 1.0
-        self.observation_space = spaces.Box(low.astype(dtype), high.astype(dtype), dtype=dtype)
+        self.observation_space = observation_space(observation, game.n, game.l, dtype)
         # ------------------------------------------------------------ state
         self.game = game
         self.population = population
@@ -391,30 +441,17 @@ class CollectiveChoiceDeviationEnv(gym.Env):
                 raise ValueError("options['X0'] and options['agent_types'] are only allowed with "
                                  "initial_states='resample'; build a new env for other fixed initial states")
             d = self._pick_deviator(d, types, drawn=False)
-            if self._fixed_cache is None:
-                X, U = self._population_trajectories(self._X0_fixed, types)
-                res = (best_responses(self.game, trajectories=(X, U), **self._types_kw(types)) if self.oracle
-                       else None)
-                costs = (res.equilibrium_cost if res is not None
-                         else self.game.cost(X, U, mean=X.mean(axis=1), **self._types_kw(types)))
-                self._fixed_cache = (X, U, X.sum(axis=1), res, costs)
-            X, U, total, res, costs = self._fixed_cache
+            X, U, total, res, costs = self.fixed_episode_data()
             row = d
         else:
             if self.nonuniform and "agent_types" in options:
                 types = self.game.check_agent_types(options["agent_types"], N)
-            drawn = self.nonuniform and types is None
-            d = self._pick_deviator(d, types, drawn)
+            X0 = None
             if "X0" in options:
                 X0 = self.game._check_states(options["X0"], "options['X0']")
                 if X0.shape[0] != N:
                     raise ValueError(f"options['X0'] must have shape ({N}, {self.game.n}), got {X0.shape}")
-            else:
-                X0 = self.population.sample(N, self.np_random)
-            if drawn:  # section 5: types i.i.d. with the game's weights, independent of X0
-                types = self.np_random.choice(self.game.n_types, size=N, p=self.game.weights)
-                if self.fixed_deviator_type is not None:
-                    types[d] = self.fixed_deviator_type
+            d, X0, types = self.draw_episode(self.np_random, d, types, X0)
             X, U = self._population_trajectories(X0, types)
             total = X.sum(axis=1)
             if self.oracle:
@@ -451,16 +488,45 @@ class CollectiveChoiceDeviationEnv(gym.Env):
         self._x = X0[d].copy()
         return self._observation(), self._summary(final=False)
 
+    def draw_episode(self, rng: np.random.Generator, d=None, types=None, X0=None):
+        """``initial_states="resample"``: an episode's (deviator, X0 (N, n), types (N,) or None), drawn from
+        ``rng`` in this order (each only if not given): the deviator index, X0 ~ P0 (N i.i.d. draws), and
+        in a NonuniformGame without given types the types (i.i.d. with the game's weights)."""
+        drawn = self.nonuniform and types is None
+        d = self._pick_deviator(d, types, drawn, rng)
+        if X0 is None:
+            X0 = self.population.sample(self.n_agents, rng)
+        if drawn:  # section 5: types i.i.d. with the game's weights, independent of X0
+            types = rng.choice(self.game.n_types, size=self.n_agents, p=self.game.weights)
+            if self.fixed_deviator_type is not None:
+                types[d] = self.fixed_deviator_type
+        return d, X0, types
+
+    def fixed_episode_data(self):
+        """``initial_states="fixed"``: (X, U, Σ_j x_j, oracle result or None, (N,) equilibrium costs) of the
+        fixed initial states, every agent playing the others' policy (computed once, then cached)."""
+        if self._fixed_cache is None:
+            types = self.agent_types
+            X, U = self._population_trajectories(self._X0_fixed, types)
+            res = (best_responses(self.game, trajectories=(X, U), **self._types_kw(types)) if self.oracle
+                   else None)
+            costs = (res.equilibrium_cost if res is not None
+                     else self.game.cost(X, U, mean=X.mean(axis=1), **self._types_kw(types)))
+            self._fixed_cache = (X, U, X.sum(axis=1), res, costs)
+        return self._fixed_cache
+
     def _types_kw(self, types, d: int | None = None) -> dict:
         """``agent_types=`` for NonuniformGame calls: of every agent, or of agent d only."""
         if not self.nonuniform:
             return {}
         return {"agent_types": types if d is None else types[d:d + 1]}
 
-    def _pick_deviator(self, d, types, drawn: bool) -> int:
+    def _pick_deviator(self, d, types, drawn: bool, rng: np.random.Generator | None = None) -> int:
         """The episode's deviator: d if given, else uniform over all agents. With ``deviator_type`` and
         types that are not drawn for this episode (fixed or given), the deviator must have that type
-        (drawn uniformly among the agents of that type); drawn types get the deviator's type set."""
+        (drawn uniformly among the agents of that type); drawn types get the deviator's type set.
+        ``rng``: the generator of the draw (default ``self.np_random``)."""
+        rng = self.np_random if rng is None else rng
         check = self.fixed_deviator_type is not None and types is not None and not drawn
         if d is not None:
             if check and types[d] != self.fixed_deviator_type:
@@ -470,8 +536,8 @@ class CollectiveChoiceDeviationEnv(gym.Env):
             pool = np.flatnonzero(types == self.fixed_deviator_type)
             if pool.size == 0:
                 raise ValueError(f"deviator_type = {self.fixed_deviator_type}: no agent has this type")
-            return int(pool[self.np_random.integers(pool.size)])
-        return int(self.np_random.integers(self.n_agents))
+            return int(pool[rng.integers(pool.size)])
+        return int(rng.integers(self.n_agents))
 
     # ---------------------------------------------------------------- step
     def step(self, action):
@@ -505,33 +571,19 @@ class CollectiveChoiceDeviationEnv(gym.Env):
         info = {"social_cost": float(social[0]), "control_cost": float(control[0]), "terminal_cost": terminal}
         if terminated:
             info.update(self._summary(final=True))
-        return self._observation(), -cost, terminated, False, info
+        return self._observation(), -cost * self.reward_scale, terminated, False, info
 
     # ---------------------------------------------------------------- observations and infos
     def _observation(self) -> np.ndarray:
-        ep, n, k, mode = self._episode, self.game.n, self._k, self.observation_mode
-        obs = np.empty(self.observation_space.shape, dtype=self.dtype)
-        obs[:n] = self._x
-        obs[n] = k / self.game.steps
-        if mode == "local":
-            return obs
-        mean = (ep["others_sum"][k] + self._x) / self.n_agents
-        if mode == "mean":
-            obs[n + 1:] = mean
-        elif mode == "paper":
-            obs[n + 1:2 * n + 1] = ep["z0"]
-            obs[2 * n + 1:] = self.equilibrium.split
-        elif mode == "full":
-            s = n + 1
-            obs[s:s + n] = mean
-            obs[s + n:s + 2 * n] = ep["z0"]
-            obs[s + 2 * n:s + 2 * n + self.game.l] = self.equilibrium.split
-            obs[s + 2 * n + self.game.l:] = self.equilibrium.mean_path[k]
-        else:  # target
-            obs[n + 1:2 * n + 1] = mean
-            obs[2 * n + 1:] = 0.0
-            obs[2 * n + 1 + ep["equilibrium_target"]] = 1.0
-        return obs
+        ep, k, mode = self._episode, self._k, self.observation_mode
+        obs = np.empty((1, *self.observation_space.shape), dtype=self.dtype)
+        mean = (ep["others_sum"][k] + self._x)[None] / self.n_agents if mode in NEEDS_MEAN else None
+        full = mode == "full"
+        fill_observations(obs, mode, self.game.n, x=self._x[None], tau=k / self.game.steps, mean=mean,
+                          z0=ep["z0"][None], split=self.equilibrium.split,
+                          anticipated=self.equilibrium.mean_path[k] if full else None,
+                          target=[ep["equilibrium_target"]])
+        return obs[0]
 
     def _summary(self, final: bool) -> dict:
         ep = self._episode
@@ -689,4 +741,5 @@ def _nonuniform_control_bound(eq, population, margin: float = 1.5) -> np.ndarray
 
 
 if ENV_ID not in gym.registry:
-    gym.register(id=ENV_ID, entry_point="envs.deviation:CollectiveChoiceDeviationEnv")
+    gym.register(id=ENV_ID, entry_point="envs.deviation:CollectiveChoiceDeviationEnv",
+                 vector_entry_point="envs.deviation_vector:DeviationVectorEnv")

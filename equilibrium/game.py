@@ -189,13 +189,20 @@ class Game(TimeGrid):
         Args:
             X: (K+1, N, n) states.
             U: (K, N, m) controls.
-            mean: optional (K+1, n) path to use for x̄ (default: the realized mean of X).
+            mean: optional (K+1, n) path to use for x̄ (default: the realized mean of X), or (K+1, N, n),
+                one path per agent (agents of independent episodes, e.g. deviators of a vector env).
         """
         X, U = self._check_trajectory(X, U)
-        xbar = X.mean(axis=1) if mean is None else as_float_array(mean, "mean", ndim=2)
-        if xbar.shape != (self.steps + 1, self.n):
-            raise ValueError(f"mean must have shape ({self.steps + 1}, {self.n}), got {xbar.shape}")
-        dev = X[:-1] - xbar[:-1, None, :]
+        if mean is not None and np.ndim(mean) == 3:  # one mean path per agent (independent episodes)
+            xbar = as_float_array(mean, "mean", ndim=3)
+            if xbar.shape != X.shape:
+                raise ValueError(f"a per-agent mean must have the shape of X {X.shape}, got {xbar.shape}")
+            dev = X[:-1] - xbar[:-1]
+        else:
+            xbar = X.mean(axis=1) if mean is None else as_float_array(mean, "mean", ndim=2)
+            if xbar.shape != (self.steps + 1, self.n):
+                raise ValueError(f"mean must have shape ({self.steps + 1}, {self.n}), got {xbar.shape}")
+            dev = X[:-1] - xbar[:-1, None, :]
         social = 0.5 * self.q * self.dt * np.einsum("kni,kni->n", dev, dev)
         control = 0.5 * self.r * self.dt * np.einsum("kni,kni->n", U, U)
         terminal = 0.5 * self.M * self.terminal_distance2(X[-1]).min(axis=1)

@@ -625,10 +625,16 @@ class NonuniformGame(TimeGrid):
         if U.shape != (K, X.shape[1], self.m):
             raise ValueError(f"U must have shape ({K}, {X.shape[1]}, {self.m}), got {U.shape}")
         a = self.check_agent_types(agent_types, X.shape[1])
-        xbar = X.mean(axis=1) if mean is None else as_float_array(mean, "mean", ndim=2)
-        if xbar.shape != (K + 1, self.n):
-            raise ValueError(f"mean must have shape ({K + 1}, {self.n}), got {xbar.shape}")
-        dev = X[:-1] - xbar[:-1, None, :]
+        if mean is not None and np.ndim(mean) == 3:  # one mean path per agent (independent episodes)
+            xbar = as_float_array(mean, "mean", ndim=3)
+            if xbar.shape != X.shape:
+                raise ValueError(f"a per-agent mean must have the shape of X {X.shape}, got {xbar.shape}")
+            dev = X[:-1] - xbar[:-1]
+        else:
+            xbar = X.mean(axis=1) if mean is None else as_float_array(mean, "mean", ndim=2)
+            if xbar.shape != (K + 1, self.n):
+                raise ValueError(f"mean must have shape ({K + 1}, {self.n}), got {xbar.shape}")
+            dev = X[:-1] - xbar[:-1, None, :]
         social = 0.5 * self.q * self.dt * np.einsum("kni,kni->n", dev, dev)
         control = 0.5 * self.r * self.dt * np.einsum("kni,kni->n", U, U)
         terminal = 0.5 * (self.M[a] * self.terminal_distance2(X[-1])).min(axis=1)

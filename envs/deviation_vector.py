@@ -1,0 +1,505 @@
+"""The natively vectorized ``collective_choice/Deviation-v0``: B deviation episodes stepped as arrays.
+
+```python
+import gymnasium as gym
+import envs  # registers the id
+venv = gym.make_vec("collective_choice/Deviation-v0", num_envs=4096, vectorization_mode="vector_entry_point",
+                    preset="paper_binary", n_agents=100, oracle=False)
+obs, info = venv.reset(seed=0)                       # obs (B, d)
+obs, rewards, terminated, truncated, info = venv.step(venv.unwrapped.equilibrium_action())   # (B, m)
+```
+
+Same keyword arguments, spaces, rewards and infos as the single env :class:`envs.deviation.CollectiveChoiceDeviationEnv`
+(its module docstring is the reference; this one states only what differs), plus ``num_envs`` = B ≥ 1 and
+``autoreset_mode``.
+
+## What is computed, and how
+
+The other N − 1 agents of an episode play fixed laws that react only to their own states (the
+equilibrium's u = −K_k x − k_k^c, eq:ctr; per type u = −K_{j,k}^θ x − f_{j,k}^θ, eq:ctrinit), so they
+enter the deviator's problem only through their sum S_k = Σ_{j≠d} x_{j,k}, and each of them is affine in
+its initial state, x_{j,k} = Φ_k x_{j,0} + g^{c_j}_k (Φ per type and basin in a NonuniformGame). At every
+(auto)reset the sums of all B episodes are computed in one pass,
+
+    Σ_j x_{j,k} = Φ_k Σ_j x_{j,0} + Σ_c n_c g^c_k        (n_c: agents of the episode in basin c),
+
+from the B × N initial states and their basins only: O(B N n) work and memory at reset, O(B K n) kept,
+never a (K, B, N, n) trajectory. The deviator's own equilibrium path (its paired ``equilibrium_cost``,
+the oracle's input) is one rollout of B states. Each step is then O(B (n + m)) array arithmetic: the
+realized mean x̄_k = (S_k + x_{d,k}) / N, the costs and the transition from the single-env simulator
+:class:`envs.collective_choice.CollectiveChoiceCore` (here with B rows, one deviator per episode: the
+single source of the reward formula). ``equilibrium_cost`` is ``Game.cost`` of the deviator's path
+against its episode's mean; with ``oracle=True`` the exact best responses of the B deviators come from one
+batched backward sweep (:func:`equilibrium.exploitability.deviator_best_responses`). With ``others=`` (any
+policy with ``rollout``) the others' trajectories are rolled out episode by episode at reset (N × K memory
+at a time, Python loop over episodes), as in the single env.
+
+## Seeding (the same episodes as ``SyncVectorEnv``)
+
+Episode slot b has its own numpy Generator, seeded exactly as Gymnasium seeds sub-env b of a
+``SyncVectorEnv`` of single envs: ``reset(seed=s)`` seeds slot b with s + b (``seed`` may also be a list of
+B seeds, or None: fresh entropy on first use, then each slot's generator continues). Each slot draws its
+deviator, X0 and types from it in the single env's order (``CollectiveChoiceDeviationEnv.draw_episode``).
+Hence ``make_vec(..., vectorization_mode="vector_entry_point")`` and ``make_vec(..., vectorization_mode=
+"sync")`` play the same episodes, reset after reset (the equality is tested to 1e-12 relative): episode b of
+a ``reset(seed=s)`` is the single env's ``reset(seed=s + b)``. The draws are one Python call per slot
+(generators cannot be batched); everything after them is batched.
+
+## Autoreset and episode end
+
+Every episode lasts exactly K steps (``terminated`` at k = K, never truncated), so the B episodes run in
+lockstep: they start at the same reset and end on the same step. ``autoreset_mode`` (stated in
+``metadata["autoreset_mode"]``, Gymnasium 1.x semantics):
+
+* ``AutoresetMode.NEXT_STEP`` (default, as ``SyncVectorEnv``): the step after the final one resets every
+  episode, ignores the actions and returns the reset observations, zero rewards and the reset infos;
+* ``AutoresetMode.SAME_STEP``: the final step resets at once; its ``info`` holds ``final_obs`` (an object
+  array of the final observations) and ``final_info`` (the final step's info dict, with masks), merged with
+  the reset info (the mode the SB3 adapter :class:`agents.vector.DeviationSB3VecEnv` uses);
+* ``AutoresetMode.DISABLED``: ``step`` after the end raises ``RuntimeError`` until ``reset()``.
+
+## Infos
+
+Gymnasium's convention: a dict of (B,) arrays, each key ``key`` with a boolean mask ``_key`` marking the
+episodes that have it, with exactly the keys and dtypes that a ``SyncVectorEnv`` of single envs returns.
+Every step: ``social_cost``, ``control_cost``, ``terminal_cost``. The final step (and, for what is known at
+the start, the reset): ``deviator``, ``equilibrium_target``, ``equilibrium_cost``, ``deviator_cost``,
+``gain``, ``nearest_target``; with the oracle ``best_response_target``, ``best_response_cost``,
+``exact_gain``, ``recovery``; in a NonuniformGame ``deviator_type``.
+
+## Errors
+
+``num_envs`` < 1, actions not of shape (B, m) and NaN/inf actions raise ``ValueError`` naming the argument.
+"""
+
+from __future__ import annotations
+
+from typing import Any, ClassVar
+
+import numpy as np
+from gymnasium.utils import seeding
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+
+from equilibrium.exploitability import _closed_loop_affine, deviator_best_responses
+
+from .collective_choice.core import CollectiveChoiceCore
+from .deviation import NEEDS_MEAN, CollectiveChoiceDeviationEnv, fill_observations
+
+__all__ = ["DeviationVectorEnv", "population_sum_paths"]
+
+
+def population_sum_paths(eq, X0: np.ndarray, choice: np.ndarray, agent_types: np.ndarray | None = None,
+                         affine=None) -> np.ndarray:
+    """(K+1, B, n) Σ_i x_{i,k} over the N agents of each of B episodes, every agent playing ``eq``'s laws.
+
+    Closed form (module docstring): x_{i,k} = Φ_k x_{i,0} + g^{c_i}_k (uniform game; per type θ and basin
+    c in a NonuniformGame, Φ_c^θ(k) and the offsets o_c^θ(k)), summed per episode from Σ x_{i,0} and the
+    counts of each basin (type × basin cell): O(B N n + B K n (n + l T)) work, no trajectory.
+
+    Args:
+        eq: an :class:`~equilibrium.Equilibrium` or ``NonuniformEquilibrium``.
+        X0: (B, N, n) initial states; choice: (B, N) basins; agent_types: (B, N) types (NonuniformGame).
+        affine: optional precomputed (Φ, g) of :func:`_affine_maps` (they depend only on ``eq``).
+    """
+    game = eq.game
+    B, _, n = X0.shape
+    Phi, g = _affine_maps(eq) if affine is None else affine
+    cells = g.shape[0]  # l (uniform) or types × l
+    cell = choice if agent_types is None else agent_types * game.l + choice
+    flat = (np.arange(B)[:, None] * cells + cell).ravel()
+    counts = np.bincount(flat, minlength=B * cells).reshape(B, cells).astype(np.float64)
+    if agent_types is None:
+        S0 = X0.sum(axis=1)
+        return np.einsum("kij,bj->kbi", Phi, S0) + np.einsum("bc,cki->kbi", counts, g)
+    S0 = np.stack([np.bincount(flat, weights=X0[..., i].ravel(), minlength=B * cells) for i in range(n)],
+                  axis=-1).reshape(B, cells, n)  # loop over the n state coordinates
+    return np.einsum("ckij,bcj->kbi", Phi, S0) + np.einsum("bc,cki->kbi", counts, g)
+
+
+def _affine_maps(eq):
+    """(Φ, g): Φ (K+1, n, n) uniform or (cells, K+1, n, n) per (type, basin) cell; g (cells, K+1, n)."""
+    game = eq.game
+    if np.ndim(game.Ad) == 3:
+        T, l, K1, n = game.n_types, game.l, game.steps + 1, game.n
+        Phi = game.closed_loop_transitions.reshape(T * l, K1, n, n)
+        off = game.coefficients(eq.mean_path).offsets.reshape(T * l, K1, n)
+        return Phi, off
+    Phi, g = _closed_loop_affine(game, eq)
+    return Phi, np.ascontiguousarray(np.swapaxes(g, 0, 1))
+
+
+def _check_num_envs(num_envs) -> int:
+    if isinstance(num_envs, bool) or not isinstance(num_envs, int | np.integer) or num_envs < 1:
+        raise ValueError(f"num_envs must be an integer >= 1, got {num_envs!r}")
+    return int(num_envs)
+
+
+class DeviationVectorEnv(VectorEnv):
+    """B deviation episodes of ``collective_choice/Deviation-v0`` stepped as arrays (module docstring).
+
+    Args:
+        num_envs: B ≥ 1.
+        n_agents, **kwargs: the single env's arguments (:class:`~envs.deviation.CollectiveChoiceDeviationEnv`).
+        autoreset_mode: ``gymnasium.vector.AutoresetMode`` (or its value string); default NEXT_STEP.
+        render_mode: None or "rgb_array" (draws episode 0 with the single env's renderer).
+
+    Attributes:
+        single_env: the single env built from the same arguments (its validation, equilibrium, action
+            scale and spaces are this env's; it also replays episode 0 for rendering).
+    """
+
+    metadata: ClassVar[dict] = {"render_modes": ["rgb_array"], "render_fps": 10,
+                                "autoreset_mode": AutoresetMode.NEXT_STEP}
+
+    def __init__(self, num_envs: int = 1, n_agents: int | None = None, *,
+                 autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP, render_mode: str | None = None,
+                 **kwargs):
+        B = _check_num_envs(num_envs)
+        try:
+            mode = AutoresetMode(autoreset_mode)
+        except ValueError:
+            raise ValueError(f"autoreset_mode must be a gymnasium.vector.AutoresetMode, got {autoreset_mode!r}"
+                             ) from None
+        if render_mode not in (None, "rgb_array"):
+            raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
+        single = CollectiveChoiceDeviationEnv(n_agents, render_mode=render_mode, **kwargs)
+        self.single_env = single
+        self.num_envs = B
+        self.render_mode = render_mode
+        self.metadata = {**type(self).metadata, "autoreset_mode": mode}
+        self.autoreset_mode = mode
+        self.single_observation_space = single.observation_space
+        self.single_action_space = single.action_space
+        self.observation_space = batch_space(single.observation_space, B)
+        self.action_space = batch_space(single.action_space, B)
+        for name in ("game", "population", "equilibrium", "others", "n_agents", "initial_states", "observation_mode",
+                     "dtype", "nonuniform", "oracle", "action_scale", "reward_scale", "fixed_deviator",
+                     "agent_types", "fixed_deviator_type"):
+            setattr(self, name, getattr(single, name))
+        game = self.game
+        self._K, self._n, self._m = game.steps, game.n, game.m
+        self.core = (CollectiveChoiceCore(game, B, agent_types=np.zeros(B, dtype=np.intp), check=False)
+                     if self.nonuniform else CollectiveChoiceCore(game, B, check=False))
+        self._affine = _affine_maps(self.equilibrium) if self.others is None and self.initial_states == "resample" \
+            else None
+        self._rngs: list[np.random.Generator | None] = [None] * B
+        self._X0 = (np.empty((B, self.n_agents, self._n)) if self.initial_states == "resample" else None)
+        self._ep: dict[str, Any] | None = None
+        self._k = 0
+        self._x: np.ndarray | None = None
+        self._cost = np.zeros(B)
+        self._ended = False
+        self._render_episode = None
+
+    # ---------------------------------------------------------------- seeding and reset
+    def _seed(self, seed) -> None:
+        B = self.num_envs
+        if seed is None:
+            seeds = [None] * B
+        elif isinstance(seed, int | np.integer) and not isinstance(seed, bool):
+            seeds = [int(seed) + b for b in range(B)]
+        else:
+            seeds = list(seed)
+            if len(seeds) != B:
+                raise ValueError(f"seed must be None, an int or a list of {B} seeds, got {len(seeds)} seeds")
+        for b, s in enumerate(seeds):  # one Generator per episode slot (SyncVectorEnv's seeding)
+            if s is not None or self._rngs[b] is None:
+                self._rngs[b] = seeding.np_random(s)[0]
+        if isinstance(seed, int | np.integer) and not isinstance(seed, bool):
+            self._np_random, self._np_random_seed = seeding.np_random(int(seed))
+
+    def reset(self, *, seed=None, options: dict | None = None):
+        """Start B new episodes; returns (observations (B, d), info dict of arrays)."""
+        self._seed(seed)
+        options = {} if options is None else dict(options)
+        allowed = ("deviator", "X0", "agent_types") if self.nonuniform else ("deviator", "X0")
+        unknown = set(options) - set(allowed)
+        if unknown:
+            raise ValueError(f"unknown reset option(s) {sorted(unknown)}; allowed: "
+                             f"{', '.join(repr(a) for a in allowed)}")
+        self._new_episodes(options)
+        return self._observations(), self._info(final=False)
+
+    def _option(self, options: dict, key: str, shape: tuple, dtype):
+        if key not in options:
+            return None
+        v = np.asarray(options[key])
+        if v.shape == shape[1:] and key != "deviator":
+            v = np.broadcast_to(v, shape)
+        elif key == "deviator" and v.ndim == 0:
+            v = np.full(self.num_envs, v)
+        if v.shape != shape:
+            raise ValueError(f"options[{key!r}] must have shape {shape}, got {v.shape}")
+        return v.astype(dtype)
+
+    def _new_episodes(self, options: dict) -> None:
+        B, N, n, K = self.num_envs, self.n_agents, self._n, self._K
+        single, game, eq = self.single_env, self.game, self.equilibrium
+        dev_opt = options.get("deviator")
+        if dev_opt is not None:
+            dv = np.asarray(dev_opt)
+            if dv.ndim == 0:
+                dv = np.full(B, dv)
+            if dv.shape != (B,) or not np.issubdtype(dv.dtype, np.integer) or dv.min() < 0 or dv.max() >= N:
+                raise ValueError(f"options['deviator'] must be an integer or ({B},) integers in [0, {N}), "
+                                 f"got {dev_opt!r}")
+        X0_opt = self._option(options, "X0", (B, N, n), np.float64)
+        types_opt = self._option(options, "agent_types", (B, N), np.int64)
+        if self.initial_states == "fixed" and (X0_opt is not None or types_opt is not None):
+            raise ValueError("options['X0'] and options['agent_types'] are only allowed with "
+                             "initial_states='resample'; build a new env for other fixed initial states")
+        if X0_opt is not None and not np.all(np.isfinite(X0_opt)):
+            raise ValueError("options['X0'] must be finite (no NaN or inf)")
+        d = np.empty(B, dtype=np.int64)
+        ar = np.arange(B)
+        if self.initial_states == "fixed":
+            X, U, total, res, costs = single.fixed_episode_data()
+            types_fixed = self.agent_types
+            for b in range(B):  # loop over episode slots: one draw from each slot's generator
+                db = None if dev_opt is None else int(dv[b])
+                d[b] = single._pick_deviator(db, types_fixed, False, self._rngs[b])
+            types_d = None if types_fixed is None else types_fixed[d]
+            Xd, Ud = X[:, d], U[:, d]
+            others_sum = total[:, None, :] - Xd
+            X0d = X[0, d]
+            z0 = (X[0].sum(axis=0) - X0d) / (N - 1)
+            eq_cost = costs[d]
+            br = None if res is None else (res.best_response_cost[d], res.best_response_target[d], res.eps[d])
+            types_all = None
+        else:
+            X0 = self._X0
+            types_all = np.empty((B, N), dtype=np.int64) if self.nonuniform else None
+            for b in range(B):  # loop over episode slots: the single env's draws, from each slot's generator
+                db = None if dev_opt is None else int(dv[b])
+                tb = self.agent_types if types_opt is None else game.check_agent_types(types_opt[b], N)
+                d[b], X0[b], tb = single.draw_episode(self._rngs[b], db, tb, None if X0_opt is None else X0_opt[b])
+                if types_all is not None:
+                    types_all[b] = tb
+            X0d = X0[ar, d]
+            types_d = None if types_all is None else types_all[ar, d]
+            tkw = {} if types_all is None else {"agent_types": types_d}
+            if self.others is None:
+                flatX = X0.reshape(B * N, n)
+                choice = (eq.choice(flatX) if types_all is None
+                          else eq.choice(flatX, agent_types=types_all.ravel())).reshape(B, N)
+                total = population_sum_paths(eq, X0, choice, types_all, self._affine)
+                Xd, Ud = eq.rollout(X0d, choice[ar, d], **tkw)
+                others_sum = total - Xd
+            else:
+                others_sum = np.empty((K + 1, B, n))
+                Xd = np.empty((K + 1, B, n))
+                Ud = np.empty((K, B, self._m))
+                for b in range(B):  # loop over episodes: a general policy is rolled out per episode
+                    Xb, Ub = single._population_trajectories(X0[b], None if types_all is None else types_all[b])
+                    others_sum[:, b] = Xb.sum(axis=1) - Xb[:, d[b]]
+                    Xd[:, b], Ud[:, b] = Xb[:, d[b]], Ub[:, d[b]]
+            z0 = (X0.sum(axis=1) - X0d) / (N - 1)
+            if self.oracle:
+                r = deviator_best_responses(game, Xd, Ud, others_sum, N, **tkw)
+                eq_cost, br = r.equilibrium_cost, (r.best_response_cost, r.best_response_target, r.eps)
+            else:  # J_d of the joint trajectory against its own episode's mean (Game.cost)
+                eq_cost = game.cost(Xd, Ud, mean=(others_sum + Xd) / N, **tkw)
+                br = None
+        if self.nonuniform:
+            self.core.set_agent_types(types_d)
+        if self.others is not None:
+            eq_target = self.core.nearest_target(Xd[-1])
+        elif self.nonuniform:
+            eq_target = eq.choice(X0d, agent_types=types_d)
+        else:
+            eq_target = eq.choice(X0d)
+        self._ep = {"deviator": d, "others_sum": others_sum, "z0": z0, "equilibrium_target": eq_target,
+                    "equilibrium_cost": np.asarray(eq_cost, dtype=np.float64), "types_d": types_d, "Ud": Ud,
+                    "Xd": Xd, "types": types_all, "br": br, "br_controls": None}
+        self._render_episode = None
+        self._k = 0
+        self._x = X0d.copy()
+        self._cost = np.zeros(B)
+        self._ended = False
+
+    # ---------------------------------------------------------------- step
+    def step(self, actions):
+        """Step the B episodes with ``actions`` (B, m) in [−1, 1] units (module docstring for autoreset)."""
+        if self._ep is None:
+            raise RuntimeError("step() called before reset()")
+        B, K = self.num_envs, self._K
+        if self._ended:
+            if self.autoreset_mode == AutoresetMode.NEXT_STEP:
+                self._new_episodes({})
+                zeros = np.zeros(B, dtype=bool)
+                return self._observations(), np.zeros(B), zeros, zeros.copy(), self._info(final=False)
+            raise RuntimeError("step() called after the episodes ended (k = K); call reset()")
+        a = np.asarray(actions, dtype=np.float64)
+        if a.shape != (B, self._m):
+            raise ValueError(f"actions must have shape ({B}, {self._m}) (num_envs, m), got shape {np.shape(actions)}")
+        if not np.isfinite(a).all():
+            bad = np.flatnonzero(~np.isfinite(a).all(axis=1))
+            raise ValueError(f"actions must be finite: episodes {bad[:10].tolist()} have NaN or inf actions")
+        u = np.clip(a, -1.0, 1.0)
+        u *= self.action_scale
+        ep, k, x = self._ep, self._k, self._x
+        mean = ep["others_sum"][k] + x
+        mean /= self.n_agents
+        core = self.core
+        social, control = core.stage_cost(x, u, mean)
+        x_next = core.transition(x, u)
+        k += 1
+        cost = social + control
+        terminated = k >= K
+        terminal = core.terminal_cost(x_next) if terminated else np.zeros(B)
+        cost += terminal
+        self._cost += cost
+        self._k, self._x = k, x_next
+        rewards = cost * (-self.reward_scale)
+        info = _masked({"social_cost": social, "control_cost": control, "terminal_cost": terminal}, B)
+        term = np.full(B, terminated)
+        obs = self._observations()
+        if terminated:
+            info.update(self._info(final=True))
+            self._ended = True
+            if self.autoreset_mode == AutoresetMode.SAME_STEP:
+                final_obs = np.empty(B, dtype=object)
+                final_obs[:] = list(obs)
+                final_info = info
+                self._new_episodes({})
+                obs = self._observations()
+                info = {"final_obs": final_obs, "_final_obs": np.ones(B, dtype=bool),
+                        "final_info": final_info, "_final_info": np.ones(B, dtype=bool)}
+                info.update(self._info(final=False))
+        return obs, rewards, term, np.zeros(B, dtype=bool), info
+
+    # ---------------------------------------------------------------- observations and infos
+    def _observations(self) -> np.ndarray:
+        ep, k, mode = self._ep, self._k, self.observation_mode
+        obs = np.empty((self.num_envs, *self.single_observation_space.shape), dtype=self.dtype)
+        mean = (ep["others_sum"][k] + self._x) / self.n_agents if mode in NEEDS_MEAN else None
+        return fill_observations(obs, mode, self._n, x=self._x, tau=k / self._K, mean=mean, z0=ep["z0"],
+                                 split=self.equilibrium.split,
+                                 anticipated=self.equilibrium.mean_path[k] if mode == "full" else None,
+                                 target=ep["equilibrium_target"])
+
+    def _info(self, final: bool) -> dict:
+        """The single env's summary keys (``CollectiveChoiceDeviationEnv._summary``) as masked arrays."""
+        ep, B = self._ep, self.num_envs
+        info = {"deviator": ep["deviator"].astype(int), "equilibrium_target": ep["equilibrium_target"].astype(int)}
+        if ep["br"] is not None:
+            bc, bt, eps = ep["br"]
+            info["best_response_target"] = np.asarray(bt).astype(int)
+        info["equilibrium_cost"] = ep["equilibrium_cost"].copy()
+        if ep["br"] is not None:
+            info["best_response_cost"] = np.array(bc, dtype=float)
+            info["exact_gain"] = np.array(eps, dtype=float)
+        if self.nonuniform:
+            info["deviator_type"] = ep["types_d"].astype(int)
+        if final:
+            gain = ep["equilibrium_cost"] - self._cost
+            info["deviator_cost"] = self._cost.copy()
+            info["gain"] = gain
+            if ep["br"] is not None:
+                with np.errstate(divide="ignore", invalid="ignore"):
+                    info["recovery"] = np.where(info["exact_gain"] > 0, gain / info["exact_gain"], np.nan)
+            info["nearest_target"] = self.core.nearest_target(self._x).astype(int)
+        return _masked(info, B)
+
+    # ---------------------------------------------------------------- reference policies and state
+    def _require(self) -> dict:
+        if self._ep is None:
+            raise RuntimeError("call reset() first")
+        return self._ep
+
+    @property
+    def k(self) -> int:
+        """The current step k (0 … K), common to the B episodes."""
+        return self._k
+
+    @property
+    def state(self) -> np.ndarray:
+        """(B, n) the deviators' current states (float64)."""
+        self._require()
+        return self._x.copy()
+
+    @property
+    def deviator(self) -> np.ndarray:
+        """(B,) the episodes' deviator indices."""
+        return self._require()["deviator"].copy()
+
+    @property
+    def deviator_type(self) -> np.ndarray:
+        """(B,) the deviators' types (zeros in a uniform game)."""
+        t = self._require()["types_d"]
+        return np.zeros(self.num_envs, dtype=np.int64) if t is None else t.copy()
+
+    @property
+    def others_sum(self) -> np.ndarray:
+        """(K+1, B, n) Σ_{j≠d} x_{j,k} of each episode (read-only)."""
+        s = self._require()["others_sum"].view()
+        s.setflags(write=False)
+        return s
+
+    def equilibrium_action(self, target=None) -> np.ndarray:
+        """(B, m) float64 action of the deviators' equilibrium laws at the current states, in [−1, 1] units.
+
+        As the single env's ``equilibrium_action``: ``target=None`` the deviator's own law (with ``others``
+        its action along that policy's precomputed path), ``target`` (int or (B,) ints) the equilibrium's
+        tracking law towards that target.
+        """
+        ep = self._require()
+        k = min(self._k, self._K - 1)
+        if target is not None:
+            t = np.asarray(target)
+            if t.ndim == 0:
+                t = np.full(self.num_envs, t)
+            if t.shape != (self.num_envs,) or not np.issubdtype(t.dtype, np.integer) or t.min() < 0 \
+                    or t.max() >= self.game.l:
+                raise ValueError(f"target must be None, an integer or ({self.num_envs},) integers in "
+                                 f"[0, {self.game.l}), got {target!r}")
+        if self.others is None or target is not None:
+            j = ep["equilibrium_target"] if target is None else t
+            kw = {"agent_types": ep["types_d"]} if self.nonuniform else {}
+            u = self.equilibrium.control(k, self._x, j, **kw)
+        else:
+            u = ep["Ud"][k]
+        return u / self.action_scale
+
+    def best_response_actions(self) -> np.ndarray:
+        """(K, B, m) float64 the oracle's exact open-loop best-response controls of the B episodes, scaled to
+        [−1, 1] (computed on first call per episode, even with ``oracle=False``)."""
+        ep = self._require()
+        if ep["br_controls"] is None:
+            kw = {"agent_types": ep["types_d"]} if self.nonuniform else {}
+            r = deviator_best_responses(self.game, ep["Xd"], ep["Ud"], ep["others_sum"], self.n_agents,
+                                        return_trajectories=True, **kw)
+            ep["br_controls"] = r.best_response_controls / self.action_scale
+        return ep["br_controls"].copy()
+
+    def render(self):
+        """``rgb_array``: a frame of episode 0 (the single env's drawing, replayed from its states)."""
+        if self.render_mode is None:
+            return None
+        return self.single_env.render_frame(self._render_state())
+
+    def _render_state(self) -> dict:
+        ep = self._require()
+        if self._render_episode is None:
+            d = int(ep["deviator"][0])
+            if self.initial_states == "fixed":
+                X = self.single_env.fixed_episode_data()[0]
+            else:
+                types = None if ep["types"] is None else ep["types"][0]
+                X = self.single_env._population_trajectories(self._X0[0], types)[0]
+            self._render_episode = {"X": X, "deviator": d, "equilibrium_target": int(ep["equilibrium_target"][0])}
+        r = self._render_episode
+        return {**r, "k": self._k, "x": self._x[0], "others_sum": r["X"].sum(axis=1) - r["X"][:, r["deviator"]]}
+
+    def close(self, **kwargs):
+        self.single_env.close()
+
+
+def _masked(info: dict, B: int) -> dict:
+    """Add Gymnasium's ``_key`` masks (every episode has every key)."""
+    out = {}
+    for key, v in info.items():
+        out[key] = v
+        out[f"_{key}"] = np.ones(B, dtype=bool)
+    return out
