@@ -236,7 +236,7 @@ class DeviationVectorEnv(VectorEnv):
     def _new_episodes(self, options: dict) -> None:
         B, N, n, K = self.num_envs, self.n_agents, self._n, self._K
         single, game, eq = self.single_env, self.game, self.equilibrium
-        dev_opt = options.get("deviator")
+        dev_opt = options.get("deviator", self.fixed_deviator)
         if dev_opt is not None:
             dv = np.asarray(dev_opt)
             if dv.ndim == 0:
@@ -429,6 +429,27 @@ class DeviationVectorEnv(VectorEnv):
         """(B,) the deviators' types (zeros in a uniform game)."""
         t = self._require()["types_d"]
         return np.zeros(self.num_envs, dtype=np.int64) if t is None else t.copy()
+
+    @property
+    def episode_initial_states(self) -> np.ndarray:
+        """(B, N, n) every agent's initial state in each episode (read-only; fixed mode: one X0 broadcast)."""
+        self._require()
+        if self._X0 is None:
+            X0 = np.broadcast_to(self.single_env.fixed_initial_states, (self.num_envs, self.n_agents, self._n))
+        else:
+            X0 = self._X0.view()
+        X0.setflags(write=False)
+        return X0
+
+    @property
+    def episode_types(self) -> np.ndarray | None:
+        """(B, N) the agents' types of each episode (NonuniformGame), else None."""
+        ep = self._require()
+        if not self.nonuniform:
+            return None
+        if ep["types"] is None:
+            return np.broadcast_to(self.agent_types, (self.num_envs, self.n_agents))
+        return ep["types"].copy()
 
     @property
     def others_sum(self) -> np.ndarray:
