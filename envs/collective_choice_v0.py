@@ -78,7 +78,8 @@ before the last step) and ``target``, the target the agent is heading to: withou
 nearest target argmin_j M/2 |x_{i,k+1} − p_j|² (the target whose terminal cost the agent would pay
 from where it is now, ties to the lowest index); when the env has an equilibrium, the equilibrium's
 choice (the agent's basin, eq:da, fixed at reset), and then ``nearest_target`` holds the nearest one.
-``reset`` returns infos with the same ``target`` (and ``nearest_target``) keys.
+``reset`` returns infos with the same keys as ``step`` (the three costs 0.0, no step having been taken), so
+that wrappers that stack infos into fixed specs (torchrl's ``PettingZooWrapper``) see one layout.
 
 ## Starting State
 
@@ -107,7 +108,7 @@ is empty and ``step`` raises ``RuntimeError`` until ``reset``.
 ## Arguments
 
 ```python
-collective_choice_v0.parallel_env(n_agents=None, game=None, preset=None, population=None,
+collective_choice_v0.parallel_env(n_agents=None, *, game=None, preset=None, population=None,
                                   observation="local", dtype=np.float32, max_cycles=None,
                                   render_mode=None, equilibrium=None, clip_actions=True,
                                   action_bound=None, agent_types=None, record=False,
@@ -146,6 +147,9 @@ a GIF (no ffmpeg needed) or an MP4.
 
 from __future__ import annotations
 
+import inspect
+
+import numpy as np
 from pettingzoo.utils import wrappers
 from pettingzoo.utils.conversions import parallel_to_aec
 
@@ -171,20 +175,31 @@ __all__ = [
 ]
 
 
-def parallel_env(**kwargs) -> CollectiveChoiceEnv:
+def parallel_env(n_agents: int | None = None, *, game=None, preset: str | None = None, population=None,
+                 observation: str = "local", dtype=np.float32, max_cycles: int | None = None,
+                 render_mode: str | None = None, equilibrium=None, clip_actions: bool = True, action_bound=None,
+                 agent_types=None, record: bool = False, render_max_agents: int = 2000) -> CollectiveChoiceEnv:
     """The ParallelEnv (module docstring for the arguments)."""
-    return CollectiveChoiceEnv(**kwargs)
+    return CollectiveChoiceEnv(n_agents, game=game, preset=preset, population=population, observation=observation,
+                               dtype=dtype, max_cycles=max_cycles, render_mode=render_mode, equilibrium=equilibrium,
+                               clip_actions=clip_actions, action_bound=action_bound, agent_types=agent_types,
+                               record=record, render_max_agents=render_max_agents)
 
 
-def raw_env(**kwargs):
-    """The AEC version without wrappers: ``parallel_to_aec(parallel_env(**kwargs))``."""
-    return parallel_to_aec(CollectiveChoiceEnv(**kwargs))
+def raw_env(*args, **kwargs):
+    """The AEC version without wrappers: ``parallel_to_aec(parallel_env(...))`` (same arguments)."""
+    return parallel_to_aec(parallel_env(*args, **kwargs))
 
 
-def env(**kwargs):
-    """The AEC version with PettingZoo's usual wrapper (OrderEnforcingWrapper).
+def env(*args, **kwargs):
+    """The AEC version with PettingZoo's usual wrapper (OrderEnforcingWrapper); same arguments as ``parallel_env``.
 
     Clipping of out-of-bounds actions is done (vectorized) by the parallel env itself when
     ``clip_actions=True``, so ClipOutOfBoundsWrapper, which would warn on each clipped action, is not added.
     """
-    return wrappers.OrderEnforcingWrapper(raw_env(**kwargs))
+    return wrappers.OrderEnforcingWrapper(raw_env(*args, **kwargs))
+
+
+# raw_env and env take exactly parallel_env's arguments: inspect.signature shows them (one list, one place)
+raw_env.__signature__ = inspect.signature(parallel_env).replace(return_annotation=inspect.Signature.empty)
+env.__signature__ = raw_env.__signature__

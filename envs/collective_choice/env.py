@@ -280,6 +280,25 @@ class CollectiveChoiceEnv(ParallelEnv):
         Seeding: ``seed`` re-creates the environment's numpy Generator; without a seed the stream of the
         last seeded reset continues (fresh OS entropy if never seeded). Other option keys are ignored.
         """
+        X = self.reset_arrays(seed=seed, options=options)
+        obs = self._obs.build(X, 0, self.core.mean)
+        observations = dict(zip(self.agents, obs, strict=True))
+        nearest = self.core.nearest_target(X).tolist()
+        # the step infos' keys, with zero costs (no step taken): reset and step infos have the same keys
+        if self._choice_list is None:
+            infos = {a: {"social_cost": 0.0, "control_cost": 0.0, "terminal_cost": 0.0, "target": j}
+                     for a, j in zip(self.agents, nearest, strict=True)}
+        else:
+            infos = {a: {"social_cost": 0.0, "control_cost": 0.0, "terminal_cost": 0.0, "target": t,
+                         "nearest_target": j}
+                     for a, t, j in zip(self.agents, self._choice_list, nearest, strict=True)}
+        if self.render_mode == "human":
+            self.render()
+        return observations, infos
+
+    def reset_arrays(self, seed: int | None = None, options: dict | None = None) -> np.ndarray:
+        """:meth:`reset` without the dicts (same draws): returns the (N, n) initial states (read-only);
+        :meth:`observe` gives the (N, d) observations. For array-level learners (``agents.vector``)."""
         if seed is not None:
             self._rng = np.random.default_rng(seed)
         elif self._rng is None:
@@ -309,17 +328,11 @@ class CollectiveChoiceEnv(ParallelEnv):
         else:
             self._choice = self.equilibrium.choice(X)
         self._choice_list = None if self._choice is None else self._choice.tolist()
-        obs = self._obs.build(X, 0, self.core.mean)
-        observations = dict(zip(self.agents, obs, strict=True))
-        nearest = self.core.nearest_target(X).tolist()
-        if self._choice_list is None:
-            infos = {a: {"target": j} for a, j in zip(self.agents, nearest, strict=True)}
-        else:
-            infos = {a: {"target": t, "nearest_target": j}
-                     for a, t, j in zip(self.agents, self._choice_list, nearest, strict=True)}
-        if self.render_mode == "human":
-            self.render()
-        return observations, infos
+        return X
+
+    def observe(self) -> np.ndarray:
+        """(N, d) every agent's observation at the current step (the arrays of the observation dicts)."""
+        return self._obs.build(self.core.X, self.core.k, self.core.mean)
 
     def _actions_array(self, actions) -> np.ndarray:
         """Validated (N, m) float64 controls from the actions dict (clear errors naming the agent)."""
@@ -373,14 +386,13 @@ class CollectiveChoiceEnv(ParallelEnv):
                 raise RuntimeError("step() called before reset()")
             raise RuntimeError("step() called after the episode ended (all agents are done); call reset()")
         U = self._actions_array(actions)
-        core = self.core
-        X, rewards, social, control, terminal, k, terminated = core.step(U)
-        observations = dict(zip(agents, self._obs.build(X, k, core._mean_path[k]), strict=False))
-        truncated = (not terminated) and k >= self._end
+        out, obs, truncated = self._advance(U)
+        X, rewards, social, control, terminal, _, terminated = out
+        observations = dict(zip(agents, obs, strict=False))
         false = self._all_false
         terminations = dict.fromkeys(agents, True) if terminated else false.copy()
         truncations = dict.fromkeys(agents, True) if truncated else false.copy()
-        nearest = core.nearest_target(X).tolist()
+        nearest = self.core.nearest_target(X).tolist()
         if self._choice_list is None:
             infos = {a: {"social_cost": s, "control_cost": c, "terminal_cost": t, "target": j}
                      for a, s, c, t, j in zip(agents, social.tolist(), control.tolist(), terminal.tolist(), nearest,
@@ -390,11 +402,40 @@ class CollectiveChoiceEnv(ParallelEnv):
                      for a, s, c, t, j, jn in zip(agents, social.tolist(), control.tolist(), terminal.tolist(),
                                                   self._choice_list, nearest, strict=False)}
         rewards = dict(zip(agents, rewards.tolist(), strict=False))
-        if terminated or truncated:
+        return observations, rewards, terminations, truncations, infos
+
+    def _advance(self, U: np.ndarray):
+        """One step of the core with validated (N, m) float64 controls: (CoreStep, (N, d) observations,
+        truncated); ends the episode (``agents`` emptied) at termination or truncation."""
+        core = self.core
+        out = core.step(U)
+        obs = self._obs.build(out.X, out.k, core._mean_path[out.k])
+        truncated = (not out.done) and out.k >= self._end
+        if out.done or truncated:
             self.agents = []
         if self.render_mode == "human":
             self.render()
-        return observations, rewards, terminations, truncations, infos
+        return out, obs, truncated
+
+    def step_arrays(self, U):
+        """:meth:`step` without the dicts: U (N, m) controls (same validation and clipping) → (observations
+        (N, d), rewards (N,), terminated, truncated, the :class:`~envs.collective_choice.CoreStep`)."""
+        if not self.agents:
+            if self.core._X is None:
+                raise RuntimeError("step() called before reset()")
+            raise RuntimeError("step() called after the episode ended (all agents are done); call reset()")
+        U = np.array(U, dtype=np.float64)
+        N, m = self.num_agents_max, self.game.m
+        if U.shape != (N, m):
+            raise ValueError(f"U must have shape ({N}, {m}) (agents, m), got {U.shape}")
+        if not np.isfinite(U).all():
+            bad = np.flatnonzero(~np.isfinite(U).all(axis=1))
+            raise ValueError(f"U must be finite: agents {bad[:10].tolist()} have NaN or inf controls")
+        if self.clip_actions:
+            np.minimum(U, self.action_bound, out=U)
+            np.maximum(U, self._neg_bound, out=U)
+        out, obs, truncated = self._advance(U)
+        return obs, out.rewards, out.done, truncated, out
 
     # ------------------------------------------------------------------ helpers
     @property

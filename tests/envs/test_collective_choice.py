@@ -212,7 +212,9 @@ def test_step_before_reset_raises():
 def test_reward_is_minus_the_info_cost_parts_and_target_infos():
     env = cc.parallel_env(n_agents=8, **scalar_kw())
     _, info0 = env.reset(seed=0)
-    assert set(info0["agent_0"]) == {"target"}
+    # reset infos have the step infos' keys (torchrl stacks both into one spec), with zero costs
+    assert set(info0["agent_0"]) == {"target", "social_cost", "control_cost", "terminal_cost"}
+    assert info0["agent_0"]["social_cost"] == info0["agent_0"]["terminal_cost"] == 0.0
     X = np.array(env.states)
     rng = np.random.default_rng(1)
     g = env.game
