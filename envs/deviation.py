@@ -241,7 +241,7 @@ def observation_space(mode: str, n: int, l: int, dtype) -> spaces.Box:
 class CollectiveChoiceDeviationEnv(gym.Env):
     """Single-deviator Gymnasium env of the collective-choice game (module docstring)."""
 
-    metadata: ClassVar[dict] = {"render_modes": [], "render_fps": 10}
+    metadata: ClassVar[dict] = {"render_modes": ["rgb_array"], "render_fps": 10}
 
     def __init__(self, n_agents: int | None = None, *, game: Game | NonuniformGame | None = None,
                  preset: str | None = None, population=None, initial_states: str | None = None, X0=None,
@@ -249,9 +249,10 @@ class CollectiveChoiceDeviationEnv(gym.Env):
                  selection: int = 0, others=None, observation: str = "local", action_scale=None,
                  dtype=np.float32, render_mode: str | None = None, agent_types=None,
                  deviator_type: int | None = None, oracle: bool = True, reward_scale: float = 1.0):
-        if render_mode is not None:
-            raise ValueError(f"render_mode must be None (this env does not render), got {render_mode!r}")
-        self.render_mode = None
+        if render_mode not in (None, "rgb_array"):
+            raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
+        self.render_mode = render_mode
+        self._renderer = None
         # ------------------------------------------------------------ game and population
         if game is not None and preset is not None:
             raise ValueError(f"give either game or preset, not both (got game={game!r}, preset={preset!r})")
@@ -486,6 +487,8 @@ class CollectiveChoiceDeviationEnv(gym.Env):
                       best_response_target=int(res.best_response_target[row]), exact_gain=float(res.eps[row]))
         self._k = 0
         self._x = X0[d].copy()
+        ep["x_hist"] = np.empty((self.game.steps + 1, self.game.n))
+        ep["x_hist"][0] = self._x
         return self._observation(), self._summary(final=False)
 
     def draw_episode(self, rng: np.random.Generator, d=None, types=None, X0=None):
@@ -568,6 +571,7 @@ class CollectiveChoiceDeviationEnv(gym.Env):
         ep["cost"] += cost
         self._k = k
         self._x = x_next[0]
+        ep["x_hist"][k] = self._x
         info = {"social_cost": float(social[0]), "control_cost": float(control[0]), "terminal_cost": terminal}
         if terminated:
             info.update(self._summary(final=True))
@@ -599,6 +603,50 @@ class CollectiveChoiceDeviationEnv(gym.Env):
                 info["recovery"] = gain / ep["exact_gain"] if ep["exact_gain"] > 0 else float("nan")
             info["nearest_target"] = int(self.core.nearest_target(self._x[None])[0])
         return info
+
+    # ---------------------------------------------------------------- rendering
+    def render(self):
+        """``render_mode="rgb_array"``: an (H, W, 3) uint8 frame of the current step (:meth:`render_frame`)."""
+        if self.render_mode is None:
+            import warnings
+
+            warnings.warn("render() called without a render_mode; pass render_mode='rgb_array'", stacklevel=2)
+            return None
+        ep = self._episode
+        if ep is None:
+            raise RuntimeError("render() called before reset()")
+        return self.render_frame(ep["X"], ep["deviator"], ep["x_hist"][: self._k + 1])
+
+    def render_frame(self, X: np.ndarray, deviator: int, x_hist: np.ndarray) -> np.ndarray:
+        """(H, W, 3) uint8 frame at step k = len(x_hist) − 1 (drawn by ``envs.collective_choice.render``).
+
+        Args:
+            X: (K+1, N, n) the others' trajectories (column ``deviator`` ignored).
+            deviator: d; x_hist: (k+1, n) the deviator's states so far.
+
+        Drawn: the others (coloured by the target their path ends nearest to), the deviator (red diamond),
+        the targets, the realized mean x̄_0 … x̄_k (the deviator's own influence included) and the
+        equilibrium's anticipated mean x̂ with its current point.
+        """
+        from .collective_choice.render import Renderer
+
+        k, N = x_hist.shape[0] - 1, self.n_agents
+        Xk = X[k].copy()
+        Xk[deviator] = x_hist[k]
+        mean_path = (X[: k + 1].sum(axis=1) - X[: k + 1, deviator] + x_hist) / N
+        tgt = self.game.terminal_distance2(X[-1]).argmin(axis=1)
+        tgt[deviator] = self.game.terminal_distance2(x_hist[k][None]).argmin(axis=1)[0]
+        if self._renderer is None:
+            self._renderer = Renderer(n_agents=N, fps=self.metadata["render_fps"])
+        scene = {"game": self.game, "k": k, "X": Xk, "targets_of": tgt, "mean_path": mean_path,
+                 "equilibrium": self.equilibrium, "highlight": int(deviator), "highlight_label": "deviator",
+                 "title": f"Deviation-v0 (deviator {deviator} of N = {N})"}
+        return self._renderer.render("rgb_array", scene)
+
+    def close(self):
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
 
     # ---------------------------------------------------------------- reference policies
     @property

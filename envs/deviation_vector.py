@@ -315,6 +315,8 @@ class DeviationVectorEnv(VectorEnv):
         self._render_episode = None
         self._k = 0
         self._x = X0d.copy()
+        self._hist0 = np.empty((K + 1, n))  # episode 0's deviator states, for render()
+        self._hist0[0] = self._x[0]
         self._cost = np.zeros(B)
         self._ended = False
 
@@ -351,6 +353,7 @@ class DeviationVectorEnv(VectorEnv):
         cost += terminal
         self._cost += cost
         self._k, self._x = k, x_next
+        self._hist0[k] = x_next[0]
         rewards = cost * (-self.reward_scale)
         info = _masked({"social_cost": social, "control_cost": control, "terminal_cost": terminal}, B)
         term = np.full(B, terminated)
@@ -495,23 +498,20 @@ class DeviationVectorEnv(VectorEnv):
         return ep["br_controls"].copy()
 
     def render(self):
-        """``rgb_array``: a frame of episode 0 (the single env's drawing, replayed from its states)."""
+        """``rgb_array``: a frame of episode 0 (the single env's drawing; its others are rolled out on the first
+        call of each episode)."""
         if self.render_mode is None:
             return None
-        return self.single_env.render_frame(self._render_state())
-
-    def _render_state(self) -> dict:
         ep = self._require()
         if self._render_episode is None:
-            d = int(ep["deviator"][0])
             if self.initial_states == "fixed":
                 X = self.single_env.fixed_episode_data()[0]
             else:
                 types = None if ep["types"] is None else ep["types"][0]
                 X = self.single_env._population_trajectories(self._X0[0], types)[0]
-            self._render_episode = {"X": X, "deviator": d, "equilibrium_target": int(ep["equilibrium_target"][0])}
-        r = self._render_episode
-        return {**r, "k": self._k, "x": self._x[0], "others_sum": r["X"].sum(axis=1) - r["X"][:, r["deviator"]]}
+            self._render_episode = X
+        return self.single_env.render_frame(self._render_episode, int(ep["deviator"][0]),
+                                            self._hist0[: self._k + 1])
 
     def close(self, **kwargs):
         self.single_env.close()

@@ -26,16 +26,24 @@ _NON_INTERACTIVE = ("agg", "pdf", "ps", "svg", "pgf", "cairo", "template")
 
 
 class Renderer:
-    """Draws one frame of a :class:`~envs.collective_choice.env.CollectiveChoiceEnv`."""
+    """Draws one frame of a :class:`~envs.collective_choice.env.CollectiveChoiceEnv`, or of any scene.
 
-    def __init__(self, env, size: tuple[float, float] = (6.0, 6.0), dpi: int = 80):
+    ``Renderer(env)`` draws the env's current state; ``Renderer(n_agents=N, max_agents=..., fps=...)``
+    with :meth:`render`'s ``scene`` draws what the caller gives (the deviation env: its deviator
+    highlighted among the others), with the same figure, colours and limits.
+    """
+
+    def __init__(self, env=None, size: tuple[float, float] = (6.0, 6.0), dpi: int = 80, *,
+                 n_agents: int | None = None, max_agents: int = 2000, fps: float = 10):
         self.env = env
         self.size, self.dpi = size, dpi
         self.fig = None
         self._mode = None
         self._limits = None
-        N = env.num_agents_max
-        cap = max(1, env.render_max_agents)
+        N = env.num_agents_max if env is not None else int(n_agents)
+        cap = max(1, env.render_max_agents if env is not None else int(max_agents))
+        self.fps = env.metadata["render_fps"] if env is not None else fps
+        self.n_agents = N
         self.idx = np.arange(N) if N <= cap else np.linspace(0, N - 1, cap).round().astype(int)
 
     def _figure(self, mode: str):
@@ -67,22 +75,35 @@ class Renderer:
         pad = 0.08 * np.maximum(hi - lo, 1e-9) + 1e-9
         return lo - pad, hi + pad
 
-    def draw(self, fig) -> None:
+    def env_scene(self) -> dict:
+        """The scene of the env's current state (the keys :meth:`draw` reads)."""
+        env = self.env
+        core = env.core
+        X = core.X
+        tgt = env._choice if env._choice is not None else core.nearest_target(X)
+        shown = "" if len(self.idx) == env.num_agents_max else f" ({len(self.idx)} of {env.num_agents_max} shown)"
+        return {"game": env.game, "k": core.k, "X": X, "targets_of": tgt, "mean_path": core.mean_path,
+                "equilibrium": env.equilibrium, "title": f"collective_choice_v0{shown}"}
+
+    def draw(self, fig, scene: dict | None = None) -> None:
+        """Draw ``scene`` (default :meth:`env_scene`): ``game``, ``k``, ``X`` (N, n) all agents' states,
+        ``targets_of`` (N,) their colours' targets, ``mean_path`` (k+1, n) the realized mean, ``equilibrium``
+        (or None: no anticipated path), ``title``, and optionally ``highlight`` (an agent drawn large, e.g.
+        the deviator) with ``highlight_label``."""
         import matplotlib.colors as mcolors
 
-        env = self.env
-        game, core = env.game, env.core
-        k, K = core.k, game.steps
-        X = core.X[self.idx]
-        if env._choice is not None:
-            tgt = env._choice[self.idx]
-        else:
-            tgt = core.nearest_target(X)
+        scene = self.env_scene() if scene is None else scene
+        game = scene["game"]
+        k, K = scene["k"], game.steps
+        X = scene["X"][self.idx]
+        tgt = np.asarray(scene["targets_of"])[self.idx]
         palette = list(mcolors.TABLEAU_COLORS.values())
         colors = [palette[j % len(palette)] for j in range(game.l)]
         agent_colors = np.array([mcolors.to_rgba(c, 0.7) for c in colors])[tgt]
-        mean_path = core.mean_path
-        eq = env.equilibrium
+        mean_path = scene["mean_path"]
+        eq = scene["equilibrium"]
+        hl = scene.get("highlight")
+        xh_pt = None if hl is None else scene["X"][hl]
         fig.clf()
         ax = fig.add_subplot(1, 1, 1)
         targets = game.targets
@@ -93,6 +114,9 @@ class Renderer:
                 ax.axhline(p, color=colors[j], ls=":", lw=1.2)
                 ax.plot([t[-1]], [p], marker="*", ms=14, color=colors[j], mec="k", ls="none",
                         label="targets" if j == 0 else None)
+            if xh_pt is not None:
+                ax.plot([t[k]], [xh_pt[0]], marker="D", ms=10, mfc="red", mec="k", ls="none",
+                        label=scene.get("highlight_label", "agent"))
             ax.plot(t[: k + 1], mean_path[:, 0], color="k", lw=2, label="realized mean x̄")
             if eq is not None:
                 ax.plot(t, eq.mean_path[:, 0], color="k", ls="--", lw=1.2, label="anticipated x̂")
@@ -108,6 +132,9 @@ class Renderer:
             for j, p in enumerate(targets):
                 ax.plot([p[0]], [p[1]], marker="*", ms=16, color=colors[j], mec="k", ls="none",
                         label="targets" if j == 0 else None)
+            if xh_pt is not None:
+                ax.plot([xh_pt[0]], [xh_pt[1]], marker="D", ms=10, mfc="red", mec="k", ls="none",
+                        label=scene.get("highlight_label", "agent"))
             ax.plot(mean_path[:, 0], mean_path[:, 1], color="k", lw=2, label="realized mean x̄")
             ax.plot([mean_path[-1, 0]], [mean_path[-1, 1]], "ko", ms=5)
             pts = [X[:, :2], targets[:, :2], mean_path[:, :2]]
@@ -122,15 +149,14 @@ class Renderer:
             ax.set_ylim(lo[1], hi[1])
             ax.set_xlabel("x[0]")
             ax.set_ylabel("x[1]")
-        shown = "" if len(self.idx) == env.num_agents_max else f" ({len(self.idx)} of {env.num_agents_max} shown)"
-        ax.set_title(f"collective_choice_v0   k = {k}/{K}   t = {k * game.dt:.3g}{shown}", fontsize=9)
+        ax.set_title(f"{scene['title']}   k = {k}/{K}   t = {k * game.dt:.3g}", fontsize=9)
         ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.09), ncol=4, fontsize=7, frameon=False)
         ax.grid(alpha=0.3)
         fig.subplots_adjust(left=0.12, right=0.96, top=0.94, bottom=0.16)
 
-    def render(self, mode: str):
+    def render(self, mode: str, scene: dict | None = None):
         fig = self._figure(mode)
-        self.draw(fig)
+        self.draw(fig, scene)
         if mode == "rgb_array":
             fig.canvas.draw()
             return np.asarray(fig.canvas.buffer_rgba())[..., :3].copy()
@@ -139,7 +165,7 @@ class Renderer:
 
         fig.canvas.draw_idle()
         if matplotlib.get_backend().lower() not in _NON_INTERACTIVE:
-            plt.pause(1.0 / self.env.metadata["render_fps"])
+            plt.pause(1.0 / self.fps)
         else:
             fig.canvas.draw()
         return None
