@@ -30,7 +30,7 @@ realized mean x̄_k = (S_k + x_{d,k}) / N, the costs and the transition from the
 :class:`envs.collective_choice.CollectiveChoiceCore` (here with B rows, one deviator per episode: the
 single source of the reward formula). ``equilibrium_cost`` is ``Game.cost`` of the deviator's path
 against its episode's mean; with ``oracle=True`` the exact best responses of the B deviators come from one
-batched backward sweep (:func:`equilibrium.exploitability.deviator_best_responses`). With ``others=`` (any
+batched backward sweep (:func:`equilibrium.oracle.deviator_best_responses`). With ``others=`` (any
 policy with ``rollout``) the others' trajectories are rolled out episode by episode at reset (N × K memory
 at a time, Python loop over episodes), as in the single env.
 
@@ -81,7 +81,8 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from equilibrium.exploitability import _closed_loop_affine, deviator_best_responses
+from equilibrium.oracle import deviator_best_responses
+from equilibrium.oracle.sweep import _closed_loop_affine
 
 from .collective_choice.core import CollectiveChoiceCore
 from .deviation import NEEDS_MEAN, CollectiveChoiceDeviationEnv, fill_observations
