@@ -82,6 +82,7 @@ Scope and exactness
 """
 
 from .ceiling import CeilingResult, one_step_ceiling
+from .episodes import deviator_best_responses
 from .gains import DeviationGains, deviation_gains
 from .interim import interim_exploitability
 from .monte_carlo import InterimEstimate, interim_monte_carlo
@@ -95,6 +96,7 @@ __all__ = [
     "InterimEstimate",
     "best_responses",
     "deviation_gains",
+    "deviator_best_responses",
     "exploitability",
     "interim_exploitability",
     "interim_monte_carlo",

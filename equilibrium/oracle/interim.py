@@ -177,7 +177,8 @@ def _interim_nonuniform(game, eq, x0, n_agents, agent_types, population, others_
         how = (f"basin statistics of {type(pop).__name__} P0 (error estimate {err:.1e}; max |G_p(x̂) − x̂| = "
                f"{float(np.max(np.abs(mpath - eq.mean_path))):.2e})")
     Xe, Ue = eq.rollout(x0, agent_types=a)
-    V, reg, jT, Xb, Ub = _sweep_types(game, groups, Xe, Ue, a, lambda Xs: (lambda k: mpath[k]), return_trajectories)
+    V, reg, jT, Xb, Ub = _sweep_types(game, groups, Xe, Ue, a, lambda Xs, sel: (lambda k: mpath[k]),
+                                      return_trajectories)
     eps, best, target = _finish(V, reg, jT)
     eq_cost = V[np.arange(V.shape[0]), jT] + reg + var_term
     return ExploitabilityResult(

@@ -192,7 +192,8 @@ def _best_responses_nonuniform(game, eq, X0, trajectories, agents, agent_types, 
         ac = a[idx]
         eq_cost[sl] = game.cost(Xc, Uc, mean=xbar, agent_types=ac)
         V[sl], reg[sl], jT[sl], xb, ub = _sweep_types(game, groups, Xc, Uc, ac,
-                                                      lambda Xs: _others_mean(Xs, xbar, N), return_trajectories)
+                                                      lambda Xs, sel: _others_mean(Xs, xbar, N),
+                                                      return_trajectories)
         if return_trajectories:
             Xb[:, sl], Ub[:, sl] = xb, ub
     eps, best, target = _finish(V, reg, jT)

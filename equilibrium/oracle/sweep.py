@@ -171,7 +171,7 @@ def _sweep_types(game, groups, X: np.ndarray, U: np.ndarray, a: np.ndarray, z_fo
     ε_i = regret + V^{j_T} − min_j V^j stays a sum of non-negative terms.
 
     Args:
-        z_for: rows X[:, sel] ↦ (k ↦ z_{sel,k}, (|sel|, n) or (n,)).
+        z_for: (rows X[:, sel], sel) ↦ (k ↦ z_{sel,k}, (|sel|, n) or (n,)).
         keep: also compute the best-response trajectories (per type and group of the best target).
 
     Returns:
@@ -189,7 +189,7 @@ def _sweep_types(game, groups, X: np.ndarray, U: np.ndarray, a: np.ndarray, z_fo
         sel = np.flatnonzero(a == th)
         Xs, Us = (X, U) if sel.size == C else (X[:, sel], U[:, sel])
         jts = np.argmin(game.M[th] * game.terminal_distance2(Xs[K]), axis=1)
-        z_of = z_for(Xs)
+        z_of = z_for(Xs, sel)
         Vs = np.empty((sel.size, l))
         regs = np.empty(sel.size)
         hists = []

@@ -135,7 +135,8 @@ def aggregate(rows: Iterable[Mapping[str, Any]], level: float = 0.95) -> list[di
 
     ``rows``: flat result rows (``SweepResult.rows`` or ``results.csv``); rows whose status is not
     "ok" are ignored. ``recovery_share`` is aggregated as the ratio of the seed-mean gains,
-    mean(rl_gain) / mean(exact_gain) (``ceiling_share``: mean(rl_gain) / mean(ceiling_gain)), with a delta-method interval (ratios of means: the exact gain
+    mean(rl_gain) / mean(exact_gain) (``ceiling_share``: mean(rl_gain) / mean(ceiling_gain)),
+    with a delta-method interval (ratios of means: the exact gain
     is small on some seeds). A group with a single seed has no interval over seeds; for
     ``rl_gain``, ``exact_gain`` and ``recovery_share`` it then gets that run's interval over its
     paired evaluation episodes (evaluation noise only, not training variability). Returns rows
