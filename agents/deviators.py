@@ -299,6 +299,12 @@ class DeviationTask:
         p = get_preset(self.preset)
         return p.game() if self.steps is None else p.game(steps=self.steps)
 
+    def env_kwargs(self, *, dtype=np.float32, oracle: bool = True) -> dict:
+        """The deviation env's keyword arguments of this task (besides N), for the single and vector envs."""
+        return dict(game=self.game(), population=_population(self.preset), initial_states=self.initial_states,
+                    x0_seed=self.x0_seed, deviator=self.deviator, selection=self.selection,
+                    observation=self.observation, dtype=dtype, action_scale=self.action_scale, oracle=oracle)
+
     def make_env(self, *, learner_action: bool = True, dtype=np.float32, oracle: bool = True) -> gym.Env:
         """A fresh deviation env with the task's wrappers.
 
@@ -310,11 +316,7 @@ class DeviationTask:
         """
         from envs.deviation import CollectiveChoiceDeviationEnv
 
-        env = CollectiveChoiceDeviationEnv(
-            self.n_agents, game=self.game(), population=_population(self.preset),
-            initial_states=self.initial_states, x0_seed=self.x0_seed, deviator=self.deviator,
-            selection=self.selection, observation=self.observation, dtype=dtype, action_scale=self.action_scale,
-            oracle=oracle)
+        env = CollectiveChoiceDeviationEnv(self.n_agents, **self.env_kwargs(dtype=dtype, oracle=oracle))
         if learner_action and self.target_options:
             from .target_options import TargetOptions
 
@@ -343,7 +345,9 @@ def make_vec_env(task: DeviationTask, n_envs: int, seed: int | None, *, normaliz
                  norm_reward: bool = True, reward_scale: float = 1.0, gamma: float = 1.0, env=None):
     """DummyVecEnv of ``n_envs`` deviation envs (Monitor-wrapped), seeded seed, seed+1, …, + VecNormalize.
 
-    The envs are built without the ε oracle (``oracle=False``): training needs only the rewards.
+    The envs are built without the ε oracle (``oracle=False``): training needs only the rewards. A hybrid
+    plan task (``hybrid_plan``) trains on :class:`~agents.hybrid_vec.HybridPlanVecEnv` instead: the
+    ``n_envs`` episodes of one natively vectorized deviation env (no Monitor; ``reward_scale`` unused).
 
     Rewards are multiplied by ``reward_scale`` (after the Monitor, which records the true returns);
     VecNormalize normalizes observations and, with ``norm_reward``, rewards. ``env``: an optional
@@ -351,6 +355,12 @@ def make_vec_env(task: DeviationTask, n_envs: int, seed: int | None, *, normaliz
     """
     from stable_baselines3.common.monitor import Monitor
     from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+
+    if task.hybrid and task.hybrid_plan and env is None:  # one-decision episodes, B at a time
+        from .hybrid_vec import HybridPlanVecEnv
+
+        venv = HybridPlanVecEnv(task, int(n_envs), seed)
+        return VecNormalize(venv, norm_obs=True, norm_reward=norm_reward, gamma=gamma) if normalize else venv
 
     def factory(i):
         def make():

@@ -54,7 +54,34 @@ from __future__ import annotations
 import gymnasium as gym
 import numpy as np
 
-__all__ = ["HybridTargetResidual"]
+__all__ = ["HybridTargetResidual", "hybrid_observations", "observation_size"]
+
+
+def observation_size(n: int, l: int) -> int:
+    """Length of the hybrid observation (module docstring)."""
+    return 4 * n + 1 + 2 * l
+
+
+def hybrid_observations(x: np.ndarray, k: int, K: int, gaps: np.ndarray, chosen: np.ndarray,
+                        eq_target: np.ndarray, l: int) -> np.ndarray:
+    """(B, d) float32 observations of B episodes at step k (module docstring).
+
+    ``x`` (B, n) own states; ``gaps`` (K+1, B, n) √(N − 1)(z_k − x̂_k); ``chosen`` (B,) chosen targets
+    (−1 before the decision); ``eq_target`` (B,) equilibrium targets.
+    """
+    B, n = x.shape
+    o = np.zeros((B, observation_size(n, l)), dtype=np.float32)
+    o[:, :n] = x
+    o[:, n] = k / K
+    o[:, n + 1:2 * n + 1] = gaps[k]
+    o[:, 2 * n + 1:3 * n + 1] = gaps[0]
+    if k >= 1:
+        o[:, 3 * n + 1:4 * n + 1] = gaps[1]
+    rows = np.arange(B)
+    has = chosen >= 0
+    o[rows[has], 4 * n + 1 + chosen[has]] = 1.0
+    o[rows, 4 * n + 1 + l + eq_target] = 1.0
+    return o
 
 
 class HybridTargetResidual(gym.Wrapper):
@@ -101,7 +128,7 @@ class HybridTargetResidual(gym.Wrapper):
         self.blocks = -(-(self.K - self.decision_step) // self.hold)
         width = self.l + self.m * (self.blocks if self.plan else 1)
         self.action_space = gym.spaces.Box(-1.0, 1.0, shape=(width,), dtype=np.float32)
-        size = 4 * self.n + 1 + 2 * self.l
+        size = observation_size(self.n, self.l)
         low, high = np.full(size, -np.inf, dtype=np.float32), np.full(size, np.inf, dtype=np.float32)
         low[self.n], high[self.n] = 0.0, 1.0
         low[4 * self.n + 1:], high[4 * self.n + 1:] = 0.0, 1.0
@@ -125,18 +152,9 @@ class HybridTargetResidual(gym.Wrapper):
 
     def _obs(self) -> np.ndarray:
         base = self.env.unwrapped
-        n, k = self.n, base.k
-        o = np.zeros(self.observation_space.shape, dtype=np.float32)
-        o[:n] = base.state
-        o[n] = k / self.K
-        o[n + 1:2 * n + 1] = self._gap[k]
-        o[2 * n + 1:3 * n + 1] = self._gap[0]
-        if k >= 1:
-            o[3 * n + 1:4 * n + 1] = self._gap[1]
-        if self._target is not None:
-            o[4 * n + 1 + self._target] = 1.0
-        o[4 * n + 1 + self.l + self._eq_target] = 1.0
-        return o
+        chosen = np.array([-1 if self._target is None else self._target])
+        return hybrid_observations(base.state[None], base.k, self.K, self._gap[:, None], chosen,
+                                   np.array([self._eq_target]), self.l)[0]
 
     def _play(self, u_scaled: np.ndarray):
         """One env step with the scaled action; returns (relative reward, terminated, info)."""

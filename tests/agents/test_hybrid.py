@@ -96,3 +96,26 @@ def test_validation():
         w.step(np.zeros(3))
     with pytest.raises(ValueError, match="hybrid=True"):
         DeviationTask(n_agents=2, hybrid=True)  # residual and shaping defaults are on
+
+
+def test_vector_plan_env_matches_the_single_wrapper():
+    """HybridPlanVecEnv batch b = the single wrapper's episode seeded seed + b: same observations, same gains."""
+    from agents.hybrid_vec import HybridPlanVecEnv
+
+    task = _task(5)
+    B = 4
+    venv = HybridPlanVecEnv(task, B, seed=11)
+    obs = venv.reset()
+    single = task.make_env(oracle=False, dtype=np.float64)
+    rng = np.random.default_rng(3)
+    actions = rng.uniform(-1, 1, size=(B, *venv.action_space.shape))
+    venv.step_async(actions)
+    _, rewards, dones, infos = venv.step_wait()
+    assert dones.all()
+    for b in range(B):
+        o, _ = single.reset(seed=11 + b)
+        np.testing.assert_allclose(obs[b], o, rtol=1e-6, atol=1e-6)
+        _, _, done, _, info = single.step(actions[b])
+        assert done
+        assert rewards[b] == pytest.approx(info["gain"], rel=1e-5, abs=1e-6 * info["equilibrium_cost"])
+        assert infos[b]["option"] == info["option"]
