@@ -423,8 +423,17 @@ class Deviator:
         path = Path(path)
         meta = _sb3.read_meta(path, "deviator")
         task = DeviationTask(**meta["task"])
-        vecnorm = _sb3.load_vecnormalize(path, lambda: make_vec_env(task, 1, None, normalize=False, env=env))
-        model = _sb3.algorithm_class(meta["algo"]).load(path / "model.zip", device="cpu")
+        if meta.get("extra", {}).get("two_stage"):
+            from .hybrid import STAY_BIAS
+            from .hybrid_train import HybridModel
+
+            g = task.game()
+            vecnorm = None
+            model = HybridModel.load(path, lambda: make_vec_env(task, 1, None, normalize=False, env=env),
+                                     n=g.n, l=g.l, stay_bias=STAY_BIAS)
+        else:
+            vecnorm = _sb3.load_vecnormalize(path, lambda: make_vec_env(task, 1, None, normalize=False, env=env))
+            model = _sb3.algorithm_class(meta["algo"]).load(path / "model.zip", device="cpu")
         return cls(task=task, algo=meta["algo"], model=model, vecnorm=vecnorm, seed=meta["seed"],
                    timesteps=meta["timesteps"], wall_time=meta["wall_time"], profile=meta["profile"],
                    extra=meta.get("extra", {}), method=meta.get("method"), recipe=meta.get("recipe", {}))
@@ -455,6 +464,20 @@ def train_deviator(task: DeviationTask, algo: str = "ppo", profile: str | Traini
     prof = get_profile(profile)
     _sb3.configure_torch(torch_threads)
     kw = prof.kwargs(key)
+    if task.hybrid and task.hybrid_plan and algo == "ppo":  # the two-stage ppo_hybrid recipe
+        from .hybrid_train import train_hybrid
+
+        total = int(prof.timesteps[key] if timesteps is None else timesteps)
+        model, wall, stages = train_hybrid(task, kw, n_envs=prof.n_envs[key], total=total, seed=seed,
+                                           norm_reward=prof.norm_reward.get(key, True), verbose=verbose,
+                                           tensorboard_log=_sb3.tensorboard_log_dir(tensorboard_log),
+                                           callback=callback)
+        K = int(task.game().steps)
+        done = stages["choose"] + stages["correct"]
+        return Deviator(task=task, algo=algo, model=model, vecnorm=None, seed=seed, timesteps=done, wall_time=wall,
+                        profile=prof.name, extra={"env_steps": done * K, "two_stage": True,
+                                                  "choose_decisions": stages["choose"],
+                                                  "correct_decisions": stages["correct"]})
     gamma = kw.get("gamma", 1.0)
     venv = make_vec_env(task, prof.n_envs[key], seed, gamma=gamma, norm_reward=prof.norm_reward.get(key, True),
                         reward_scale=prof.reward_scale.get(key, 1.0))
@@ -465,14 +488,20 @@ def train_deviator(task: DeviationTask, algo: str = "ppo", profile: str | Traini
         kw["action_noise"] = NormalActionNoise(np.zeros(m), kw.pop("noise_std", 0.1) * np.ones(m))
     kw.pop("noise_std", None)
     score_log_std = kw.pop("score_log_std_init", None)
+    kw_score_fraction = kw.pop("score_explore_fraction", None)
+    end_log_std = kw.pop("score_end_log_std", -4.0)
     total = int(prof.timesteps[key] if timesteps is None else timesteps)
     model = cls("MlpPolicy", venv, seed=seed, verbose=verbose, device="cpu",
                 tensorboard_log=_sb3.tensorboard_log_dir(tensorboard_log), **kw)
+    explore_fraction = kw_score_fraction
     if score_log_std is not None:  # hybrid form, PPO: the target scores explore more than the residual
         import torch
 
         with torch.no_grad():
             model.policy.log_std[:task_targets(task)] = float(score_log_std)
+        if explore_fraction is not None:  # then the scores stop exploring: the residual learns undisturbed
+            callback = [c for c in (callback, _ScoreExplorationEnd(task_targets(task), explore_fraction * total,
+                                                                   end_log_std)) if c is not None]
     t0 = time.perf_counter()
     model.learn(total_timesteps=total, progress_bar=_sb3.progress_bar_enabled(progress_bar),
                 tb_log_name=f"{algo}_N{task.n_agents}_s{seed}", callback=callback)
@@ -488,6 +517,30 @@ def train_deviator(task: DeviationTask, algo: str = "ppo", profile: str | Traini
         extra["env_steps"] = round(int(model.num_timesteps) * K / per_episode)
     return Deviator(task=task, algo=algo, model=model, vecnorm=venv, seed=seed, timesteps=int(model.num_timesteps),
                     wall_time=wall, profile=prof.name, extra=extra)
+
+
+def _ScoreExplorationEnd(l: int, at_step: float, log_std: float):
+    """SB3 callback: at ``at_step`` env steps, set the log-std of the first ``l`` action components (the
+    hybrid's target scores) to ``log_std`` and freeze them (no gradient), once."""
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    class _End(BaseCallback):
+        done = False
+
+        def _on_step(self) -> bool:
+            if not self.done and self.model.num_timesteps >= at_step:
+                import torch
+
+                ls = self.model.policy.log_std
+                with torch.no_grad():
+                    ls[:l] = float(log_std)
+                mask = torch.ones_like(ls)
+                mask[:l] = 0.0
+                ls.register_hook(lambda g: g * mask)
+                self.done = True
+            return True
+
+    return _End()
 
 
 def task_targets(task: DeviationTask) -> int:

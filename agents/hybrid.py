@@ -54,7 +54,18 @@ from __future__ import annotations
 import gymnasium as gym
 import numpy as np
 
-__all__ = ["HybridTargetResidual", "hybrid_observations", "observation_size"]
+__all__ = ["STAY_BIAS", "HybridTargetResidual", "choose_targets", "hybrid_observations", "observation_size"]
+
+
+STAY_BIAS = 0.5
+"""β, the score bonus of the equilibrium target (a policy with mean 0 keeps it)."""
+
+
+def choose_targets(scores: np.ndarray, eq_target: np.ndarray, stay_bias: float) -> np.ndarray:
+    """(B,) j = argmax_j (a_j + β 1[j = c]) of the scores (B, l) in [−1, 1] (ties → lowest index)."""
+    s = np.array(scores, dtype=np.float64, copy=True)
+    s[np.arange(s.shape[0]), eq_target] += stay_bias
+    return np.argmax(s, axis=1)
 
 
 def observation_size(n: int, l: int) -> int:
@@ -99,7 +110,7 @@ class HybridTargetResidual(gym.Wrapper):
     """
 
     def __init__(self, env: gym.Env, *, scale: float = 0.1, hold: int = 10, decision_step: int = 1,
-                 stay_bias: float = 0.5, plan: bool = False):
+                 stay_bias: float = STAY_BIAS, plan: bool = False):
         super().__init__(env)
         from envs.deviation import CollectiveChoiceDeviationEnv
 
@@ -186,9 +197,7 @@ class HybridTargetResidual(gym.Wrapper):
         base = self.env.unwrapped
         total = 0.0
         if self._target is None:
-            scores = a[:self.l].copy()
-            scores[self._eq_target] += self.stay_bias
-            self._target = int(np.argmax(scores))
+            self._target = int(choose_targets(a[None, :self.l], np.array([self._eq_target]), self.stay_bias)[0])
             total += self._pre_reward
         corrections = self.rho * a[self.l:].reshape(-1, self.m)
         info: dict = {}

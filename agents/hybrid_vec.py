@@ -16,11 +16,12 @@ The policy trained here is evaluated on the single env wrapper (same observation
 
 from __future__ import annotations
 
+import gymnasium as gym
 import numpy as np
 from gymnasium.vector import AutoresetMode
 from stable_baselines3.common.vec_env import VecEnv
 
-from .hybrid import hybrid_observations, observation_size
+from .hybrid import choose_targets, hybrid_observations, observation_size
 
 __all__ = ["HybridPlanVecEnv"]
 
@@ -32,9 +33,15 @@ class HybridPlanVecEnv(VecEnv):
         task: a :class:`~agents.deviators.DeviationTask` with ``hybrid=True`` and ``hybrid_plan=True``.
         num_envs: B.
         seed: seed of the first batch (slot b: seed + b), or None.
+        mode: "joint" (the wrapper's whole action: scores and corrections), "choose" (the action is the l
+            target scores, the corrections are 0: the target-choice stage) or "correct" (the action is the
+            m B corrections; the target is ``chooser(obs)`` (B,) and the observation carries its one-hot).
+        chooser: with "correct", a function (B, d) raw observations → (B,) targets.
     """
 
-    def __init__(self, task, num_envs: int, seed: int | None = None):
+    MODES = ("joint", "choose", "correct")
+
+    def __init__(self, task, num_envs: int, seed: int | None = None, *, mode: str = "joint", chooser=None):
         from envs.deviation_vector import DeviationVectorEnv
 
         if not (task.hybrid and task.hybrid_plan):
@@ -50,7 +57,14 @@ class HybridPlanVecEnv(VecEnv):
         self.rho, self.hold, self.blocks = single.rho, single.hold, single.blocks
         self.decision_step, self.stay_bias = single.decision_step, single.stay_bias
         assert single.observation_space.shape == (observation_size(self.n, self.l),)
-        super().__init__(int(num_envs), single.observation_space, single.action_space)
+        if mode not in self.MODES:
+            raise ValueError(f"mode must be one of {self.MODES}, got {mode!r}")
+        if (mode == "correct") != (chooser is not None):
+            raise ValueError("chooser is required with mode='correct' and only then")
+        self.mode, self.chooser = mode, chooser
+        width = {"joint": self.l + self.m * self.blocks, "choose": self.l, "correct": self.m * self.blocks}[mode]
+        space = gym.spaces.Box(-1.0, 1.0, shape=(width,), dtype=np.float32)
+        super().__init__(int(num_envs), single.observation_space, space)
         self._seed_next = seed
         self._actions = None
         self._start_info = None
@@ -65,7 +79,11 @@ class HybridPlanVecEnv(VecEnv):
         self._eq_target = np.asarray(info["equilibrium_target"], dtype=np.int64)
         xhat = v.equilibrium.mean_path
         self._gaps = np.sqrt(self.N - 1) * (v.others_sum / (self.N - 1) - xhat[:, None, :])
-        return self._obs(np.full(self.num_envs, -1))
+        obs = self._obs(np.full(self.num_envs, -1))
+        if self.mode == "correct":  # the target is chosen first; the corrector sees it
+            self._chosen = np.asarray(self.chooser(obs), dtype=np.int64)
+            obs = self._obs(self._chosen)
+        return obs
 
     def _obs(self, chosen: np.ndarray) -> np.ndarray:
         v = self.venv
@@ -80,10 +98,14 @@ class HybridPlanVecEnv(VecEnv):
     def step_wait(self):
         B, l, v = self.num_envs, self.l, self.venv
         a = np.clip(self._actions.reshape(B, -1), -1.0, 1.0)
-        scores = a[:, :l].copy()
-        scores[np.arange(B), self._eq_target] += self.stay_bias
-        target = np.argmax(scores, axis=1)
-        corr = self.rho * a[:, l:].reshape(B, self.blocks, self.m)
+        if self.mode == "correct":
+            target = self._chosen
+        else:
+            target = choose_targets(a[:, :l], self._eq_target, self.stay_bias)
+        if self.mode == "choose":
+            corr = np.zeros((B, self.blocks, self.m))
+        else:
+            corr = self.rho * a[:, -self.m * self.blocks:].reshape(B, self.blocks, self.m)
         info = None
         while v.k < self.K:
             b = (v.k - self.decision_step) // self.hold

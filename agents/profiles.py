@@ -50,7 +50,8 @@ class TrainingProfile:
     timesteps: dict
     n_envs: dict
     algo_kwargs: dict
-    norm_reward: dict = field(default_factory=lambda: {"ppo": True, "sac": False, "td3": False})
+    norm_reward: dict = field(default_factory=lambda: {"ppo": True, "sac": False, "td3": False, "sac_hybrid": False,
+                                                       "td3_hybrid": False})
     reward_scale: dict = field(default_factory=lambda: {"ppo": 1.0, "sac": 0.1, "td3": 0.1})
     eval_episodes: int = 200
     shared_timesteps: int = 200_000
@@ -94,11 +95,15 @@ def _ppo_options(n_steps: int, batch: int, epochs: int, lr: float, net: list[int
                 policy_kwargs=dict(net_arch=dict(pi=net, vf=net)))
 
 
-def _ppo_hybrid(n_steps: int, batch: int, epochs: int, lr: float, net: list[int]) -> dict:
-    """PPO for :mod:`agents.hybrid` (≈ 10 decisions per episode, returns relative to the equilibrium)."""
+def _ppo_hybrid(n_steps: int, batch: int, epochs: int, lr: float, net: list[int], choose_fraction: float = 0.4
+                ) -> dict:
+    """PPO for the two-stage ``ppo_hybrid`` recipe (:mod:`agents.hybrid_train`): one decision per episode
+    (advantage R − V(s), λ = 1); the corrections explore with std e⁻³ (the attainable correction is a few %
+    of the action box), the target scores of the choice stage with std e⁻¹."""
     return dict(n_steps=n_steps, batch_size=batch, n_epochs=epochs, learning_rate=lr, gamma=1.0,
-                gae_lambda=0.95, clip_range=0.2, ent_coef=0.0, max_grad_norm=0.5,
-                policy_kwargs=dict(net_arch=dict(pi=net, vf=net), log_std_init=-1.0))
+                gae_lambda=1.0, clip_range=0.2, ent_coef=0.0, max_grad_norm=0.5,
+                choose_fraction=choose_fraction, choose_log_std_init=-1.0,
+                policy_kwargs=dict(net_arch=dict(pi=net, vf=net), log_std_init=-3.0))
 
 
 def _off(lr: float, buffer: int, starts: int, net: list[int], tf: int, gs: int, batch: int) -> dict:
@@ -115,10 +120,13 @@ def _sac(**kw) -> dict:
 PROFILES: dict[str, TrainingProfile] = {
     "test": TrainingProfile(
         name="test",
-        timesteps={"ppo": 2048, "sac": 600, "td3": 600, "ppo_options": 64, "ppo_hybrid": 256},
-        n_envs={"ppo": 2, "sac": 1, "td3": 1, "ppo_options": 2, "ppo_hybrid": 2},
+        timesteps={"ppo": 2048, "sac": 600, "td3": 600, "ppo_options": 64, "ppo_hybrid": 256,
+                   "sac_hybrid": 256, "td3_hybrid": 256},
+        n_envs={"ppo": 2, "sac": 1, "td3": 1, "ppo_options": 2, "ppo_hybrid": 8, "sac_hybrid": 8, "td3_hybrid": 8},
         algo_kwargs={"ppo": _ppo(256, 128, 2, 3e-4, [32, 32]),
-                     "ppo_hybrid": _ppo_hybrid(64, 64, 2, 3e-4, [32, 32]),
+                     "ppo_hybrid": _ppo_hybrid(4, 32, 2, 3e-4, [32, 32]),
+                     "sac_hybrid": _sac(lr=1e-3, buffer=10_000, starts=64, net=[32, 32], tf=1, gs=1, batch=64),
+                     "td3_hybrid": _off(lr=1e-3, buffer=10_000, starts=64, net=[32, 32], tf=1, gs=1, batch=64),
                      "ppo_options": _ppo_options(16, 32, 2, 3e-4, [32, 32], ent=0.0),
                      "sac": _sac(lr=1e-3, buffer=10_000, starts=200, net=[32, 32], tf=16, gs=2, batch=64),
                      "td3": _off(lr=1e-3, buffer=10_000, starts=200, net=[32, 32], tf=16, gs=2, batch=64)},
@@ -127,10 +135,14 @@ PROFILES: dict[str, TrainingProfile] = {
     "quick": TrainingProfile(
         name="quick",
         timesteps={"ppo": 1_000_000, "sac": 100_000, "td3": 100_000, "ppo_options": 10_000,
-                   "ppo_hybrid": 20_000},
-        n_envs={"ppo": 8, "sac": 1, "td3": 1, "ppo_options": 8, "ppo_hybrid": 8},
+                   "ppo_hybrid": 40_000, "sac_hybrid": 20_000, "td3_hybrid": 20_000},
+        n_envs={"ppo": 8, "sac": 1, "td3": 1, "ppo_options": 8, "ppo_hybrid": 64, "sac_hybrid": 16,
+                "td3_hybrid": 16},
         algo_kwargs={"ppo": _ppo(512, 512, 10, 3e-4, [64, 64]),
-                     "ppo_hybrid": _ppo_hybrid(64, 128, 10, 3e-4, [64, 64]),
+                     "ppo_hybrid": _ppo_hybrid(4, 64, 10, 3e-4, [64, 64]),
+                     # one decision per episode, 16 episodes per vector step: 4 gradient steps per 16 decisions
+                     "sac_hybrid": _sac(lr=3e-4, buffer=100_000, starts=1000, net=[64, 64], tf=1, gs=4, batch=256),
+                     "td3_hybrid": _off(lr=3e-4, buffer=100_000, starts=1000, net=[64, 64], tf=1, gs=4, batch=256),
                      "ppo_options": _ppo_options(64, 128, 10, 3e-4, [64, 64], ent=0.0),
                      "sac": _sac(lr=1e-3, buffer=200_000, starts=2000, net=[64, 64], tf=16, gs=4, batch=256),
                      "td3": _off(lr=1e-3, buffer=200_000, starts=2000, net=[64, 64], tf=16, gs=4, batch=256)},
@@ -139,10 +151,13 @@ PROFILES: dict[str, TrainingProfile] = {
     "full": TrainingProfile(
         name="full",
         timesteps={"ppo": 5_000_000, "sac": 400_000, "td3": 400_000, "ppo_options": 200_000,
-                   "ppo_hybrid": 200_000},
-        n_envs={"ppo": 8, "sac": 1, "td3": 1, "ppo_options": 8, "ppo_hybrid": 8},
+                   "ppo_hybrid": 200_000, "sac_hybrid": 100_000, "td3_hybrid": 100_000},
+        n_envs={"ppo": 8, "sac": 1, "td3": 1, "ppo_options": 8, "ppo_hybrid": 64, "sac_hybrid": 16,
+                "td3_hybrid": 16},
         algo_kwargs={"ppo": _ppo(1024, 1024, 10, 3e-4, [128, 128]),
-                     "ppo_hybrid": _ppo_hybrid(128, 256, 10, 3e-4, [128, 128]),
+                     "ppo_hybrid": _ppo_hybrid(4, 64, 10, 3e-4, [128, 128]),
+                     "sac_hybrid": _sac(lr=3e-4, buffer=200_000, starts=1000, net=[128, 128], tf=1, gs=4, batch=256),
+                     "td3_hybrid": _off(lr=3e-4, buffer=200_000, starts=1000, net=[128, 128], tf=1, gs=4, batch=256),
                      "ppo_options": _ppo_options(128, 256, 10, 3e-4, [128, 128], ent=0.0),
                      "sac": _sac(lr=3e-4, buffer=1_000_000, starts=5000, net=[128, 128], tf=16, gs=4, batch=256),
                      "td3": _off(lr=3e-4, buffer=1_000_000, starts=5000, net=[128, 128], tf=16, gs=4, batch=256)},
