@@ -119,3 +119,15 @@ def test_vector_plan_env_matches_the_single_wrapper():
         assert done
         assert rewards[b] == pytest.approx(info["gain"], rel=1e-5, abs=1e-6 * info["equilibrium_cost"])
         assert infos[b]["option"] == info["option"]
+
+
+def test_ppo_hybrid_recipe_learns_half_the_ceiling_at_n2():
+    """The ppo_hybrid recipe (quick profile's hyper-parameters, a tiny budget: K = 30, 8192 decisions)
+    reaches at least half of the one-step ceiling at N = 2 on 200 paired evaluation episodes."""
+    from agents.deviators import evaluate_deviator
+    from agents.methods import train_method
+
+    dev = train_method("ppo_hybrid", DeviationTask(n_agents=2, steps=30), "quick", seed=0, timesteps=8192)
+    ev = evaluate_deviator(dev, n_episodes=200, eval_seed=10**6)
+    assert ev.ceiling_gain_mean > 0
+    assert ev.gain_mean >= 0.5 * ev.ceiling_gain_mean, str(ev)

@@ -214,9 +214,8 @@ configs = st.builds(
     n_agents=st.lists(st.integers(2, 10**6), min_size=1, max_size=5, unique=True).map(tuple),
     seeds=st.lists(st.integers(0, 2**40), min_size=1, max_size=5, unique=True).map(tuple),
     settings=st.sampled_from([("known",), ("distribution",), ("known", "distribution")]),
-    methods=st.lists(st.sampled_from(["exact", "ppo", "sac", "td3", "ppo_options"]), min_size=1, unique=True).map(
-        tuple
-    ),
+    methods=st.lists(st.sampled_from(["exact", "ppo_hybrid", "ppo_residual", "ppo_options"]), min_size=1,
+                     unique=True).map(tuple),
     rl_profile=st.sampled_from(["quick", "full"]),
     backend=st.sampled_from(["local", "ray"]),
     workers=st.integers(1, 64),
@@ -294,8 +293,9 @@ def test_cli_values_override_config_file(tmp_path):
 
 
 def test_cli_preset_config_address_and_errors():
-    cfg = parse_epsilon("--config", "epsilon_smoke", "--methods", "exact", "ppo")
-    assert cfg.methods == ("exact", "ppo") and cfg.preset == load_config("epsilon_smoke", EpsilonStudyConfig).preset
+    cfg = parse_epsilon("--config", "epsilon_smoke", "--methods", "exact", "ppo_residual")
+    assert cfg.methods == ("exact", "ppo_residual")
+    assert cfg.preset == load_config("epsilon_smoke", EpsilonStudyConfig).preset
     args = cli.build_parser().parse_args(["epsilon", "--preset", "scalar_binary", "--address", "a"])
     assert cli.epsilon_config_from_args(args).backend == "ray"
     with pytest.raises(ConfigError, match="no game preset"):

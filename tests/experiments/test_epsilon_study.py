@@ -220,9 +220,9 @@ def test_aggregate_means_and_t_intervals():
                          "seed": s, "eps_mean": float(v)})
     rows.append({"status": "error", "setting": "known", "method": "exact", "n_agents": 10,
                  "seed": 9, "eps_mean": 100.0})
-    rows.append({"status": "ok", "setting": "known", "method": "ppo", "n_agents": 10, "seed": 0,
+    rows.append({"status": "ok", "setting": "known", "method": "ppo_residual", "n_agents": 10, "seed": 0,
                  "rl_gain": 1.0, "exact_gain": 4.0})
-    rows.append({"status": "ok", "setting": "known", "method": "ppo", "n_agents": 10, "seed": 1,
+    rows.append({"status": "ok", "setting": "known", "method": "ppo_residual", "n_agents": 10, "seed": 1,
                  "rl_gain": 2.0, "exact_gain": 2.0})
     summary = aggregate(rows)
     exact = {r["N"]: r for r in summary if r["method"] == "exact"}
@@ -232,18 +232,18 @@ def test_aggregate_means_and_t_intervals():
         assert exact[N]["eps_mean"] == pytest.approx(vals.mean())
         assert exact[N]["eps_mean_ci_low"] == pytest.approx(lo)
         assert exact[N]["eps_mean_ci_high"] == pytest.approx(hi)
-    (ppo,) = [r for r in summary if r["method"] == "ppo"]
+    (ppo,) = [r for r in summary if r["method"] == "ppo_residual"]
     assert ppo["recovery_share"] == pytest.approx(1.5 / 3.0)  # ratio of the seed-mean gains
     assert mean_ci([1.0])[1] != mean_ci([1.0])[1]  # NaN interval with one value
 
 
 def test_rl_filters_of_the_config_keep_exact_everywhere():
     cfg = EpsilonStudyConfig(preset=PRESET, n_agents=(2, 5, 10), seeds=(0, 1, 2),
-                             methods=("exact", "ppo"), rl_n_agents=(2, 5, 99), rl_settings=("known",),
+                             methods=("exact", "ppo_residual"), rl_n_agents=(2, 5, 99), rl_settings=("known",),
                              rl_n_seeds=2)
     tasks = cfg.tasks()
     exact = [t for t in tasks if t["method"] == "exact"]
-    rl = [t for t in tasks if t["method"] == "ppo"]
+    rl = [t for t in tasks if t["method"] == "ppo_residual"]
     assert len(exact) == 3 * 2 * 3
     assert sorted((t["n_agents"], t.seed) for t in rl) == [(2, 0), (2, 1), (5, 0), (5, 1)]
     assert {t["setting"] for t in rl} == {"known"}
@@ -270,7 +270,7 @@ def rl_available() -> bool:
 def test_epsilon_command_end_to_end_and_resume(tmp_path, capsys):
     out = tmp_path / "study"
     rl = rl_available()  # one tiny PPO task through the pool when the RL stack is installed
-    methods = "exact,ppo" if rl else "exact"
+    methods = "exact,ppo_hybrid" if rl else "exact"
     argv = ["epsilon", "--preset", PRESET, "--n-agents", "2,5,10,20", "--seeds", "0-1",
             "--methods", methods, "--rl-profile", "test", "--rl-n-agents", "2",
             "--rl-settings", "known", "--rl-n-seeds", "1", "--workers", "2", "--out", str(out),
@@ -291,7 +291,7 @@ def test_epsilon_command_end_to_end_and_resume(tmp_path, capsys):
     all_rows = read_csv(out / "results.csv")
     assert len(all_rows) == 4 * 2 * 2 + rl and all(r["status"] == "ok" for r in all_rows)
     if rl:
-        (ppo,) = [r for r in all_rows if r["method"] == "ppo"]
+        (ppo,) = [r for r in all_rows if r["method"] == "ppo_hybrid"]
         assert (ppo["n_agents"], ppo["setting"], ppo["seed"]) == ("2", "known", "0")
         assert float(ppo["exact_gain"]) >= 0 and ppo["rl_gain"] != "" and ppo["eps_mean"] == ""
     rows = [r for r in all_rows if r["method"] == "exact"]
@@ -340,7 +340,7 @@ def test_analyze_fits_only_exact_rows_above_fit_min_n():
 
 @pytest.mark.skipif(not rl_available(), reason="needs agents.deviators, envs.deviation and stable-baselines3")
 def test_rl_deviator_smoke_through_the_task_function():
-    row = epsilon_task(make_task(2, 0, "known", method="ppo", profile="test"))
+    row = epsilon_task(make_task(2, 0, "known", method="ppo_residual", profile="test"))
     from agents.profiles import profile
 
     prof = profile("test")
@@ -376,3 +376,6 @@ def test_target_options_deviator_through_the_task_function():
     # an option is one control sequence among all: it cannot beat the exact best response
     assert row["rl_gain"] <= row["exact_gain"] + 1e-9
     assert row["recovery_share"] == pytest.approx(row["rl_gain"] / row["exact_gain"])
+    # the one-step ceiling of the same episodes: a restricted deviation, between 0 and the exact gain
+    assert 0 <= row["ceiling_gain"] <= row["exact_gain"] + 1e-9
+    assert row["ceiling_share"] == pytest.approx(row["rl_gain"] / row["ceiling_gain"])
