@@ -44,10 +44,11 @@ import numpy as np
 from ._blas import single_threaded_blas
 from .fixed_points import NoFixedPointError, simplex_lattice
 from .gaussian_polytope import StandardPolytope
+from .nonuniform_exhaustive import consistent_assignments, plan_search
 from .nonuniform_quadric import argmin_cells
 from .nonuniform_result import BasinStatistics, NonuniformEquilibrium, PathCoefficients
 from .populations import Empirical, Gaussian, GaussianMixture
-from .result import Equilibria
+from .result import Coverage, Equilibria
 
 __all__ = ["make_statistics", "nonuniform_fixed_points"]
 
@@ -408,22 +409,44 @@ def _fixed_points(game, population, agent_types, tol, max_iter, lattice, uniform
     l = game.l
     start_paths = []
     found: list[tuple[np.ndarray, float, int, str]] = []
+    reached_known: list[np.ndarray] = []   # Newton starts stopped next to a fixed point already found
     notes: list[str] = []
     best = (np.inf, "")
+    complete = False
+    why = ""
     if isinstance(st, _EmpiricalStats):
         all_half = all(d.halfspace for d in game._data)
-        size = prod(comb(int(c) + l - 1, l - 1) for c in st.counts)
-        use_exh = all_half and size <= max_lattice if exhaustive is None else bool(exhaustive)
-        if use_exh and not all_half:
-            raise ValueError("exhaustive=True needs every type to have one M for all targets (half-space basins); "
-                             "with target-dependent M use exhaustive=False (best-response iteration)")
-        if use_exh and size > max_lattice:
-            raise ValueError(f"the exhaustive search has {size} count vectors, more than max_lattice = {max_lattice}")
-        if use_exh:
-            method = f"exhaustive count enumeration ({size} candidates)"
-            for x, res in _empirical_exhaustive(game, st):
-                found.append((x, res, 0, "enumeration"))
+        if all_half:
+            size = prod(comb(int(c) + l - 1, l - 1) for c in st.counts)
+            use_exh = size <= max_lattice if exhaustive is None else bool(exhaustive)
+            if use_exh and size > max_lattice:
+                raise ValueError(f"the exhaustive search has {size} count vectors, more than max_lattice = "
+                                 f"{max_lattice}")
+            if use_exh:
+                method = f"exhaustive count enumeration ({size} candidates)"
+                for x, res in _empirical_exhaustive(game, st):
+                    found.append((x, res, 0, "enumeration"))
+            else:
+                why = ("exhaustive=False" if exhaustive is not None else
+                       f"the count enumeration has {size} candidates > max_lattice = {max_lattice}")
         else:
+            plan = plan_search(game, st)
+            use_exh = plan.candidates <= max_lattice if exhaustive is None else bool(exhaustive)
+            if use_exh and plan.candidates > max_lattice:
+                raise ValueError(f"the exhaustive quadric search has {plan.candidates} candidate assignments, more "
+                                 f"than max_lattice = {max_lattice} ({plan.description})")
+            if use_exh:
+                method = plan.description
+                hits, screened = consistent_assignments(game, st, plan)
+                notes.append(f"{screened} candidate(s) passed the screen")
+                for x, res, _ch in hits:
+                    found.append((x, res, 0, "enumeration"))
+            else:
+                why = ("exhaustive=False" if exhaustive is not None else
+                       f"{plan.description.replace('exhaustive lifted-partition enumeration (', '(')} exceed "
+                       f"max_lattice = {max_lattice}")
+        complete = use_exh
+        if not use_exh:
             method = "best-response iteration on assignments (multi-start)"
             start_paths = _starts(game, st, population, lattice, uniform_starts, starts)
             for name, x0 in start_paths:
@@ -434,38 +457,58 @@ def _fixed_points(game, population, agent_types, tol, max_iter, lattice, uniform
                     notes.append(f"{name}: {note}")
     else:
         method = "Newton (structured Jacobian), multi-start"
+        why = "no certified search for Gaussian / mixture populations"
         start_paths = _starts(game, st, population, lattice, uniform_starts, starts)
         for name, x0 in start_paths:
             x, res, it, status = _newton(st, x0, tol, max_iter, [f[0] for f in found])
             scale = max(1.0, float(np.max(np.abs(x))))
             if status == "converged":
                 found.append((x, res, it, name))
-            elif status != "duplicate" and res / scale < best[0]:
+            elif status == "duplicate":
+                reached_known.append(x)
+            elif res / scale < best[0]:
                 best = (res / scale, f"{name} ({it} iterations: {status})")
     eqs = []
     paths = []
+    hits = []
     for x, _res, it, name in found:
         scale = max(1.0, float(np.max(np.abs(x))))
-        if any(np.max(np.abs(x - p)) <= dedupe * scale for p in paths):
+        near = [k for k, p in enumerate(paths) if np.max(np.abs(x - p)) <= dedupe * scale]
+        if near:
+            hits[near[0]] += 1
             continue
         paths.append(x)
+        hits.append(1)
         eqs.append(_build(game, st, population, x, method, it, name, stability))
-    eqs.sort(key=lambda e: e.social_cost)
+    for x in reached_known:     # _newton's "duplicate": within 1e-4 · scale of a found fixed point
+        if paths:
+            hits[int(np.argmin([np.max(np.abs(x - p)) for p in paths]))] += 1
+    order = sorted(range(len(eqs)), key=lambda k: eqs[k].social_cost)
+    eqs = [eqs[k] for k in order]
+    coverage = None if complete else Coverage.from_hits(len(start_paths), [hits[k] for k in order])
     origin = f" from {len(start_paths)} start(s)" if start_paths else ""
+    if complete:
+        status = "complete: every fixed point of G_p (exhaustive search"
+        status += f"; {notes[0]})" if notes else ")"
+    else:
+        status = (f"not certified complete ({why}): {coverage}")
     msg = (f"{len(eqs)} fixed point(s) of G_p found by {method}{origin} "
-           f"({st.n_evaluations} G_p / statistics evaluations)")
+           f"({st.n_evaluations} G_p / statistics evaluations); {status}")
     if not eqs:
         if isinstance(st, _EmpiricalStats):
             detail = "; ".join(notes[:6]) if notes else "no consistent count vector"
-            msg = (f"no fixed point of G_p found by {method}: {detail}. A finite population may have no "
-                   "equilibrium (Theorem theorem:fixed1 (iii) in the uniform case)")
+            msg = (f"no fixed point of G_p found by {method}: {detail}. "
+                   + ("The search is exhaustive: this finite population has no equilibrium. " if complete else
+                      f"The search is not exhaustive ({why}). ")
+                   + "A finite population may have no equilibrium (Theorem theorem:fixed1 (iii) in the uniform case)")
         else:
             msg = (f"no fixed point of G_p found by {method} from {len(start_paths)} start(s): best relative residual "
                    f"{best[0]:.3g} from start {best[1]}, above tol = {tol:g}. Try more starts (lattice=, starts=) "
                    "or a looser tol if the quadric quadrature error is the limit")
         if not allow_empty:
             raise NoFixedPointError(msg)
-    return Equilibria(eqs, method=method, message=msg, n_evaluations=st.n_evaluations)
+    return Equilibria(eqs, method=method, message=msg, n_evaluations=st.n_evaluations, complete=complete,
+                      coverage=coverage)
 
 
 def _starts(game, st: _Stats, population, lattice, uniform_starts, extra):

@@ -96,6 +96,38 @@ class Equilibrium:
                 f"method={self.method!r})")
 
 
+@dataclass(frozen=True)
+class Coverage:
+    """How the starts of a multi-start search spread over the fixed points it found.
+
+    Attributes:
+        n_starts: number of starts run.
+        n_reached: starts that ended at a fixed point (the others failed or cycled).
+        hits: per returned fixed point (in the list's order), how many starts reached it.
+        missed_probability: Good–Turing estimate f₁ / n_reached (f₁: fixed points reached by
+            exactly one start) of the chance that one more start would reach a fixed point not
+            in the list; 1.0 when no start reached any. A heuristic (the starts are a lattice,
+            not a random sample): 0 does not certify that the list is complete.
+    """
+
+    n_starts: int
+    n_reached: int
+    hits: tuple
+    missed_probability: float
+
+    @classmethod
+    def from_hits(cls, n_starts: int, hits) -> Coverage:
+        hits = tuple(int(h) for h in hits)
+        reached = sum(hits)
+        f1 = sum(1 for h in hits if h == 1)
+        return cls(n_starts=int(n_starts), n_reached=reached, hits=hits,
+                   missed_probability=f1 / reached if reached else 1.0)
+
+    def __str__(self) -> str:
+        return (f"{self.n_reached} of {self.n_starts} starts reached a fixed point, hits per fixed point "
+                f"{list(self.hits)}, Good-Turing estimate of a missed one {self.missed_probability:.2g}")
+
+
 class Equilibria(list):
     """The list of fixed points found (sorted by social cost), with a solver report.
 
@@ -103,10 +135,16 @@ class Equilibria(list):
         message: what was searched and found.
         n_evaluations: number of split-map evaluations.
         method: the search method.
+        complete: True when the search is exhaustive (the list holds every fixed point), False
+            when it is not (multi-start), None when the solver does not state it.
+        coverage: :class:`Coverage` of a multi-start search, else None.
     """
 
-    def __init__(self, items, *, method: str, message: str, n_evaluations: int):
+    def __init__(self, items, *, method: str, message: str, n_evaluations: int, complete: bool | None = None,
+                 coverage: Coverage | None = None):
         super().__init__(items)
         self.method = method
         self.message = message
         self.n_evaluations = n_evaluations
+        self.complete = complete
+        self.coverage = coverage

@@ -1,0 +1,262 @@
+"""Every finite-population fixed point of the nonuniform game with quadric basins (paper section 5).
+
+Empirical population, agent i of type θ_i with initial state x_i. Given an assignment c (agent i
+goes to target c_i) the population mean path solves the affine system (eq:meaninit)
+
+    (I − L(n)) x̂ = (1/N) Σ_{θ,j} [Φ_j^θ S_θj + n_θj o_j^θ(0)],    L(n) = (1/N) Σ_{θ,j} n_θj O_j^θ,
+
+with n_θj the number and S_θj the sum of the initial states of the type-θ agents sent to j. So x̂
+depends on c only through the statistics s = (n_θj, S_θj). The assignment is an equilibrium iff
+every agent's best target at x̂ is its own: c_i = argmin_j V_j^{θ_i}(x_i; x̂) (ties to the lowest
+index) with V_j^θ(x) = ½xᵀΓ_j^θx + β_j^θ(x̂)ᵀx + δ_j^θ(x̂), where Γ_j^θ does not depend on x̂.
+
+Lifting. a_ij = ½x_iᵀΓ_j^{θ_i}x_i is a constant, so the choices of the type-θ agents at *any*
+path are an argmin partition of the lifted points (x_i, a_i·) by the affine functions
+a_ij + β_jᵀx_i + δ_j: for l = 2, {i : (a_i1 − a_i2) + bᵀx_i + c ≤ 0} for some (b, c) ∈ R^{n+1}.
+Only those labelings can be consistent; they are enumerated per type, their product over the
+types is screened and the survivors are verified exactly:
+
+* half-space type (one M for all targets), l = 2: b = β_1 − β_2 does not depend on x̂, so the
+  target-1 sets are the lower sets of w_i = bᵀx_i: N_θ + 1 prefixes of the sorted w (equal w
+  never split);
+* quadric type, l = 2, n = 1: V_1 − V_2 = ½γx² + bx + c with γ = Γ_1 − Γ_2 ≠ 0 a fixed number, so
+  the basin of target 1 (γ > 0) or of target 2 (γ < 0) is an interval: the candidate labelings
+  are the contiguous runs of the agents sorted by x (equal x never split), G(G + 1)/2 + 1 of them
+  for G distinct values — every labeling any path can produce, and no more than O(N_θ²);
+* otherwise (l ≥ 3, or a quadric type with n ≥ 2): all l^{N_θ} labelings of the type.
+
+Screening: for all candidates with the same count vector n the system matrix I − L(n) is the same,
+so it is factored once per count vector (Π_θ C(N_θ + l − 1, l − 1) of them, batched) and x̂ is
+affine in the sums, x̂ = u(n) + U(n) s; β^θ_j is then affine and δ^θ_j quadratic in s, with small
+precomputed coefficients. Each candidate costs O(N l) (one argmin per agent, vectorized over
+candidates in chunks); a candidate passes if every agent's cost of its own target is within a
+rounding margin (1e-9 relative) of its minimum. Every survivor is re-solved and re-verified with
+the general machinery of :mod:`equilibrium.nonuniform_solver` (exact counting with the canonical
+argmin rule), so the result is exactly the set of assignments c with choices(x̂(c)) = c — up to
+rounding in the order of the projected scores w (half-space types), the same caveat as the
+half-space count enumeration.
+
+Complexity, l = 2: Π_θ (G_θ(G_θ + 1)/2 + 1) candidates over the quadric types times Π_θ (N_θ + 1)
+over the half-space types, each O(N). Two quadric types with N = 100 (50 + 50): 1.6·10⁶
+candidates, seconds (``benchmarks/bench_equilibrium.py``).
+"""
+
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass
+from math import prod
+
+import numpy as np
+
+__all__ = ["SearchPlan", "consistent_assignments", "plan_search"]
+
+_SCREEN_RTOL = 1e-9     # rounding margin of the screen; the survivors are verified exactly
+_CHUNK = 4_000_000      # floats per vectorized chunk of (candidates × agents × targets)
+
+
+@dataclass(frozen=True)
+class SearchPlan:
+    """The exhaustive search chosen for a game and population.
+
+    Attributes:
+        kinds: per type, "runs" (quadric, l = 2, n = 1), "prefixes" (half-space, l = 2),
+            "all" (every labeling) or "empty" (no agents).
+        sizes: per type, the number of candidate labelings.
+        candidates: Π sizes.
+        description: one line for the solver's method string.
+    """
+
+    kinds: tuple
+    sizes: tuple
+    candidates: int
+    description: str
+
+
+def _groups(values: np.ndarray) -> tuple[np.ndarray, int]:
+    """Group index of each entry in ascending order of value (equal values share a group)."""
+    order = np.argsort(values, kind="stable")
+    v = values[order]
+    g_sorted = np.concatenate([[0], np.cumsum(v[1:] != v[:-1])]) if v.size else np.zeros(0, dtype=np.int64)
+    g = np.empty(values.size, dtype=np.int64)
+    g[order] = g_sorted
+    return g, int(g_sorted[-1]) + 1 if v.size else 0
+
+
+def _gamma(data, j: int, k: int) -> float:
+    return float(data.Gamma0[j, 0, 0] - data.Gamma0[k, 0, 0])
+
+
+def plan_search(game, st) -> SearchPlan:
+    """Per-type candidate kinds and the total number of candidates (see the module docstring)."""
+    l, n = game.l, game.n
+    kinds, sizes = [], []
+    for th, d in enumerate(game._data):
+        Nt = int(st.counts[th])
+        if Nt == 0:
+            kinds.append("empty")
+            sizes.append(1)
+            continue
+        X = st.X0[st.sel[th]]
+        if l == 2 and d.halfspace:
+            _, G = _groups(X @ (d.beta00[0] - d.beta00[1]))
+            kinds.append("prefixes")
+            sizes.append(G + 1)
+        elif l == 2 and n == 1:
+            _, G = _groups(X[:, 0])
+            kinds.append("runs")
+            sizes.append(G * (G + 1) // 2 + 1)
+        else:
+            kinds.append("all")
+            sizes.append(l ** Nt)
+    total = prod(sizes)
+    names = {"runs": "interval runs", "prefixes": "threshold prefixes", "all": "all labelings"}
+    parts = [f"type {th}: {sizes[th]} {names[k]}" for th, k in enumerate(kinds) if k != "empty"]
+    desc = f"exhaustive lifted-partition enumeration ({total} candidate assignments: {', '.join(parts)})"
+    return SearchPlan(kinds=tuple(kinds), sizes=tuple(sizes), candidates=total, description=desc)
+
+
+def _labelings(game, st, th: int, kind: str) -> np.ndarray:
+    """(P, N_θ) int8 candidate labelings of the type-θ agents (rows)."""
+    d = game._data[th]
+    X = st.X0[st.sel[th]]
+    Nt, l = X.shape[0], game.l
+    if kind == "prefixes":
+        g, G = _groups(X @ (d.beta00[0] - d.beta00[1]))
+        k = np.arange(G + 1)[:, None]
+        return np.where(g[None, :] < k, 0, 1).astype(np.int8)          # target 0 = the k lowest groups
+    if kind == "runs":
+        g, G = _groups(X[:, 0])
+        a, b = np.triu_indices(G + 1, 1)                                  # runs [a, b) of groups, 0 ≤ a < b ≤ G
+        inside = (g[None, :] >= a[:, None]) & (g[None, :] < b[:, None])
+        inside = np.concatenate([np.zeros((1, Nt), dtype=bool), inside])  # and the empty run
+        first = 0 if _gamma(d, 0, 1) >= 0 else 1                          # the target whose basin is an interval
+        return np.where(inside, first, 1 - first).astype(np.int8)
+    if kind == "all":
+        return np.array(list(itertools.product(range(l), repeat=Nt)), dtype=np.int8).reshape(-1, Nt)
+    raise ValueError(f"unknown labeling kind {kind!r}")
+
+
+class _Screen:
+    """Per count vector: x̂ = u + U s and the reduced cost coefficients β = βu + βU s,
+    δ = δu + δL·s + sᵀδQ s (δ without the term ½Qd|x̂|², common to every target)."""
+
+    def __init__(self, game, st, count_vectors: np.ndarray):
+        K, n, l, Tn = game.steps, game.n, game.l, game.n_types
+        Kn, D = K * n, (K + 1) * n
+        Qd, N = game.q * game.dt, float(st.counts.sum())
+        p = Tn * l * n
+        data = game._data
+        C = count_vectors.shape[0]
+        # the sums' columns of the right-hand side: (1/N) Φ_j^θ(t) e_a, independent of n
+        E = np.zeros((D, Tn, l, n))
+        for th, d in enumerate(data):
+            E[:, th] = np.transpose(d.Phi, (1, 2, 0, 3)).reshape(D, l, n) / N
+        E = E.reshape(D, p)
+        o0 = np.stack([d.o0.reshape(l, D) for d in data])               # (T, l, D)
+        self.bu = np.empty((C, Tn, l, n))
+        self.bU = np.empty((C, Tn, l, n, p))
+        self.du = np.empty((C, Tn, l))
+        self.dL = np.empty((C, Tn, l, p))
+        self.dQ = np.empty((C, Tn, l, p, p))
+        chunk = max(1, int(2e7 // (D * D)))
+        eye = np.eye(D)
+        for c0 in range(0, C, chunk):
+            cv = count_vectors[c0:c0 + chunk]                               # (c, T, l)
+            Mat = np.broadcast_to(eye, (cv.shape[0], D, D)).copy()
+            for th, d in enumerate(data):
+                for gi, grp in enumerate(d.groups):
+                    w = cv[:, th, d.group_of == gi].sum(axis=1) / N
+                    if np.any(w):
+                        Mat[:, :, :Kn] -= w[:, None, None] * grp.Omap
+            r = np.einsum("ctj,tjd->cd", cv, o0) / N
+            rhs = np.concatenate([r[:, :, None], np.broadcast_to(E, (cv.shape[0], D, p))], axis=2)
+            sol = np.linalg.solve(Mat, rhs)
+            ua, Ua = sol[:, :Kn, 0], sol[:, :Kn, 1:]                        # active part x̂_{0..K−1}
+            sl = slice(c0, c0 + cv.shape[0])
+            for th, d in enumerate(data):
+                o0a = d.o0[:, :K].reshape(l, Kn)
+                for gi, grp in enumerate(d.groups):
+                    js = np.flatnonzero(d.group_of == gi)
+                    Oa = grp.Omap[:Kn]
+                    Ou = ua @ Oa.T                                          # (c, Kn) Oa u
+                    OU = np.einsum("qk,ckp->cqp", Oa, Ua)                   # (c, Kn, p) Oa U
+                    bu = ua @ grp.Bx.T                                      # (c, n)
+                    bU = np.einsum("ak,ckp->cap", grp.Bx, Ua)               # (c, n, p)
+                    quad_u = np.einsum("ck,ck->c", ua, Ou)
+                    lin_q = np.einsum("ck,ckp->cp", ua, OU) + np.einsum("ck,ckp->cp", Ou, Ua)  # uᵀ(Oa + Oaᵀ)U
+                    Q = np.einsum("ckp,ckq->cpq", Ua, OU)
+                    Q = -0.25 * Qd * (Q + np.swapaxes(Q, 1, 2))
+                    for j in js:
+                        self.bu[sl, th, j] = d.beta00[j] + bu
+                        self.bU[sl, th, j] = bU
+                        self.du[sl, th, j] = d.delta00[j] - Qd * ua @ o0a[j] - 0.5 * Qd * quad_u
+                        self.dL[sl, th, j] = -Qd * np.einsum("ckp,k->cp", Ua, o0a[j]) - 0.5 * Qd * lin_q
+                        self.dQ[sl, th, j] = Q
+
+
+def consistent_assignments(game, st, plan: SearchPlan):
+    """All assignments c with choices(x̂(c)) = c among the plan's candidates (module docstring).
+
+    Returns:
+        (found, screened): found is a list of (x̂ flattened, residual |G_p(x̂) − x̂|_∞, (N,) labels),
+        screened the number of candidates that passed the screen (before exact verification).
+    """
+    l, n, Tn = game.l, game.n, game.n_types
+    live = [th for th in range(Tn) if plan.kinds[th] != "empty"]
+    labs, cnts, sums, cids, ucnt = {}, {}, {}, {}, {}
+    for th in live:
+        L = _labelings(game, st, th, plan.kinds[th])
+        X = st.X0[st.sel[th]]
+        onehot = (L[:, :, None] == np.arange(l)).astype(float)             # (P, N_θ, l)
+        cnt = onehot.sum(axis=1)                                          # (P, l)
+        labs[th], cnts[th] = L, cnt
+        sums[th] = np.einsum("pij,ia->pja", onehot, X)                    # (P, l, n)
+        u, inv = np.unique(cnt, axis=0, return_inverse=True)
+        ucnt[th], cids[th] = u, inv.ravel()
+    dims = [ucnt[th].shape[0] for th in live]
+    grid = np.indices(dims).reshape(len(live), -1).T                      # every joint count vector
+    count_vectors = np.zeros((grid.shape[0], Tn, l))
+    for k, th in enumerate(live):
+        count_vectors[:, th] = ucnt[th][grid[:, k]]
+    scr = _Screen(game, st, count_vectors)
+    p = Tn * l * n
+    quads = {th: 0.5 * np.einsum("ni,jik,nk->nj", st.X0[st.sel[th]], game._data[th].Gamma0, st.X0[st.sel[th]])
+             for th in live}
+    sizes = [labs[th].shape[0] for th in live]
+    total = prod(sizes)
+    Nall = int(st.counts.sum())
+    chunk = max(1, _CHUNK // max(1, Nall * l * max(n, 2)))
+    survivors = []
+    for start in range(0, total, chunk):
+        flat = np.arange(start, min(total, start + chunk))
+        idx = np.unravel_index(flat, sizes)
+        cid = np.ravel_multi_index(tuple(cids[th][idx[k]] for k, th in enumerate(live)), dims)
+        s = np.zeros((flat.size, Tn, l, n))
+        for k, th in enumerate(live):
+            s[:, th] = sums[th][idx[k]]
+        s = s.reshape(-1, p)
+        beta = scr.bu[cid] + np.einsum("btjap,bp->btja", scr.bU[cid], s)
+        delta = scr.du[cid] + np.einsum("btjp,bp->btj", scr.dL[cid] + np.einsum("btjpq,bq->btjp", scr.dQ[cid], s), s)
+        ok = np.ones(flat.size, dtype=bool)
+        for k, th in enumerate(live):
+            X = st.X0[st.sel[th]]
+            V = quads[th][None] + np.einsum("bja,ia->bij", beta[:, th], X) + delta[:, th, None, :]
+            own = np.take_along_axis(V, labs[th][idx[k]][:, :, None].astype(np.intp), axis=2)[..., 0]
+            margin = _SCREEN_RTOL * (1.0 + np.max(np.abs(V), axis=(1, 2)))
+            ok &= np.all(own <= V.min(axis=2) + margin[:, None], axis=1)
+        for b in np.flatnonzero(ok):
+            survivors.append(tuple(int(idx[k][b]) for k in range(len(live))))
+    found = []
+    for combo in survivors:
+        ch = np.empty(Nall, dtype=np.int64)
+        for k, th in enumerate(live):
+            ch[st.sel[th]] = labs[th][combo[k]]
+        P, m1 = st.stats_from_choices(ch)
+        x = st.solve_given(P, m1)
+        coef, _ = game._coefficients(x)
+        if not np.array_equal(st.choices(coef), ch):
+            continue
+        Gx, _ = st.G(x)
+        found.append((x, float(np.max(np.abs(Gx - x))), ch))
+    return found, len(survivors)
