@@ -116,24 +116,49 @@ def plan_search(game, st) -> SearchPlan:
     return SearchPlan(kinds=tuple(kinds), sizes=tuple(sizes), candidates=total, description=desc)
 
 
-def _labelings(game, st, th: int, kind: str) -> np.ndarray:
-    """(P, N_θ) int8 candidate labelings of the type-θ agents (rows)."""
+def _labelings(game, st, th: int, kind: str):
+    """Candidate labelings of the type-θ agents and their witnesses.
+
+    Returns:
+        labels (P, N_θ) int8; witnesses (P, 4) agent indices within the type (−1: none) such that
+        a labeling is reproduced by a path iff it is reproduced at its witnesses (by the shape of
+        the basins: an interval's end points and outer neighbours; a prefix's last member and first
+        non-member); full (P,) True where every agent must be checked (no witnesses: "all", and
+        the empty run, whose outer neighbours depend on the path).
+    """
     d = game._data[th]
     X = st.X0[st.sel[th]]
     Nt, l = X.shape[0], game.l
     if kind == "prefixes":
         g, G = _groups(X @ (d.beta00[0] - d.beta00[1]))
-        k = np.arange(G + 1)[:, None]
-        return np.where(g[None, :] < k, 0, 1).astype(np.int8)          # target 0 = the k lowest groups
+        rep = np.zeros(G, dtype=np.int64)
+        rep[g] = np.arange(Nt)                                            # one agent of each group
+        k = np.arange(G + 1)
+        labels = np.where(g[None, :] < k[:, None], 0, 1).astype(np.int8)  # target 0 = the k lowest groups
+        wit = np.full((G + 1, 4), -1, dtype=np.int64)
+        wit[1:, 0] = rep[k[1:] - 1]
+        wit[:-1, 1] = rep[k[:-1]]
+        return labels, wit, np.zeros(G + 1, dtype=bool)
     if kind == "runs":
         g, G = _groups(X[:, 0])
+        rep = np.zeros(G, dtype=np.int64)
+        rep[g] = np.arange(Nt)
         a, b = np.triu_indices(G + 1, 1)                                  # runs [a, b) of groups, 0 ≤ a < b ≤ G
         inside = (g[None, :] >= a[:, None]) & (g[None, :] < b[:, None])
         inside = np.concatenate([np.zeros((1, Nt), dtype=bool), inside])  # and the empty run
         first = 0 if _gamma(d, 0, 1) >= 0 else 1                          # the target whose basin is an interval
-        return np.where(inside, first, 1 - first).astype(np.int8)
+        labels = np.where(inside, first, 1 - first).astype(np.int8)
+        wit = np.full((a.size + 1, 4), -1, dtype=np.int64)
+        wit[1:, 0] = rep[a]
+        wit[1:, 1] = rep[b - 1]
+        wit[1:, 2] = np.where(a > 0, rep[np.maximum(a - 1, 0)], -1)
+        wit[1:, 3] = np.where(b < G, rep[np.minimum(b, G - 1)], -1)
+        full = np.zeros(a.size + 1, dtype=bool)
+        full[0] = True
+        return labels, wit, full
     if kind == "all":
-        return np.array(list(itertools.product(range(l), repeat=Nt)), dtype=np.int8).reshape(-1, Nt)
+        labels = np.array(list(itertools.product(range(l), repeat=Nt)), dtype=np.int8).reshape(-1, Nt)
+        return labels, np.full((labels.shape[0], 4), -1, dtype=np.int64), np.ones(labels.shape[0], dtype=bool)
     raise ValueError(f"unknown labeling kind {kind!r}")
 
 
@@ -204,15 +229,14 @@ def consistent_assignments(game, st, plan: SearchPlan):
     """
     l, n, Tn = game.l, game.n, game.n_types
     live = [th for th in range(Tn) if plan.kinds[th] != "empty"]
-    labs, cnts, sums, cids, ucnt = {}, {}, {}, {}, {}
+    labs, wits, fulls, sums, cids, ucnt = {}, {}, {}, {}, {}, {}
     for th in live:
-        L = _labelings(game, st, th, plan.kinds[th])
+        L, W, F = _labelings(game, st, th, plan.kinds[th])
         X = st.X0[st.sel[th]]
         onehot = (L[:, :, None] == np.arange(l)).astype(float)             # (P, N_θ, l)
-        cnt = onehot.sum(axis=1)                                          # (P, l)
-        labs[th], cnts[th] = L, cnt
+        labs[th], wits[th], fulls[th] = L, W, F
         sums[th] = np.einsum("pij,ia->pja", onehot, X)                    # (P, l, n)
-        u, inv = np.unique(cnt, axis=0, return_inverse=True)
+        u, inv = np.unique(onehot.sum(axis=1), axis=0, return_inverse=True)
         ucnt[th], cids[th] = u, inv.ravel()
     dims = [ucnt[th].shape[0] for th in live]
     grid = np.indices(dims).reshape(len(live), -1).T                      # every joint count vector
@@ -221,12 +245,12 @@ def consistent_assignments(game, st, plan: SearchPlan):
         count_vectors[:, th] = ucnt[th][grid[:, k]]
     scr = _Screen(game, st, count_vectors)
     p = Tn * l * n
-    quads = {th: 0.5 * np.einsum("ni,jik,nk->nj", st.X0[st.sel[th]], game._data[th].Gamma0, st.X0[st.sel[th]])
-             for th in live}
+    Xs = {th: st.X0[st.sel[th]] for th in live}
+    quads = {th: 0.5 * np.einsum("ni,jik,nk->nj", Xs[th], game._data[th].Gamma0, Xs[th]) for th in live}
     sizes = [labs[th].shape[0] for th in live]
     total = prod(sizes)
     Nall = int(st.counts.sum())
-    chunk = max(1, _CHUNK // max(1, Nall * l * max(n, 2)))
+    chunk = max(1, _CHUNK // max(1, p * p * l * len(live)))
     survivors = []
     for start in range(0, total, chunk):
         flat = np.arange(start, min(total, start + chunk))
@@ -236,16 +260,34 @@ def consistent_assignments(game, st, plan: SearchPlan):
         for k, th in enumerate(live):
             s[:, th] = sums[th][idx[k]]
         s = s.reshape(-1, p)
-        beta = scr.bu[cid] + np.einsum("btjap,bp->btja", scr.bU[cid], s)
-        delta = scr.du[cid] + np.einsum("btjp,bp->btj", scr.dL[cid] + np.einsum("btjpq,bq->btjp", scr.dQ[cid], s), s)
-        ok = np.ones(flat.size, dtype=bool)
+        sub = np.arange(flat.size)        # candidates still standing; one type at a time
         for k, th in enumerate(live):
-            X = st.X0[st.sel[th]]
-            V = quads[th][None] + np.einsum("bja,ia->bij", beta[:, th], X) + delta[:, th, None, :]
-            own = np.take_along_axis(V, labs[th][idx[k]][:, :, None].astype(np.intp), axis=2)[..., 0]
-            margin = _SCREEN_RTOL * (1.0 + np.max(np.abs(V), axis=(1, 2)))
-            ok &= np.all(own <= V.min(axis=2) + margin[:, None], axis=1)
-        for b in np.flatnonzero(ok):
+            c, sv, li = cid[sub], s[sub], idx[k][sub]
+            beta = scr.bu[c, th] + np.einsum("bjap,bp->bja", scr.bU[c, th], sv)
+            delta = scr.du[c, th] + np.einsum("bjp,bp->bj", scr.dL[c, th] + np.einsum("bjpq,bq->bjp",
+                                                                                     scr.dQ[c, th], sv), sv)
+            ok = np.ones(sub.size, dtype=bool)
+            full = fulls[th][li]
+            part = np.flatnonzero(~full)
+            if part.size:                 # witnesses only
+                w = wits[th][li[part]]                                    # (b, 4)
+                wc = np.maximum(w, 0)
+                V = (quads[th][wc] + np.einsum("bja,bwa->bwj", beta[part], Xs[th][wc])
+                     + delta[part, None, :])
+                own = np.take_along_axis(V, labs[th][li[part][:, None], wc][..., None].astype(np.intp), axis=2)[..., 0]
+                margin = _SCREEN_RTOL * (1.0 + np.max(np.abs(V), axis=2))
+                ok[part] = np.all((own <= V.min(axis=2) + margin) | (w < 0), axis=1)
+            part = np.flatnonzero(full)
+            for c0 in range(0, part.size, max(1, _CHUNK // max(1, Xs[th].shape[0] * l))):
+                pp = part[c0:c0 + _CHUNK // max(1, Xs[th].shape[0] * l)]
+                V = quads[th][None] + np.einsum("bja,ia->bij", beta[pp], Xs[th]) + delta[pp, None, :]
+                own = np.take_along_axis(V, labs[th][li[pp]][:, :, None].astype(np.intp), axis=2)[..., 0]
+                margin = _SCREEN_RTOL * (1.0 + np.max(np.abs(V), axis=(1, 2)))
+                ok[pp] = np.all(own <= V.min(axis=2) + margin[:, None], axis=1)
+            sub = sub[ok]
+            if not sub.size:
+                break
+        for b in sub:
             survivors.append(tuple(int(idx[k][b]) for k in range(len(live))))
     found = []
     for combo in survivors:
