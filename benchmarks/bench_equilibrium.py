@@ -10,11 +10,18 @@ Prints:
   fresh Game (Riccati, basins and the search) and with the Game's precomputation cached;
 * the time of the finite-N search at N = 600, l = 3 (an Empirical sample of paper_three_targets),
   against a bare numpy baseline: one argmin over the (N, l) scores, times the number of lattice
-  points (what a plain exhaustive search would cost).
+  points (what a plain exhaustive search would cost);
+* the exhaustive finite-N search of the nonuniform game (issue 16), scalar binary set-up with two
+  types of quadric basins (30% M = (0.5, 20), 70% M = (20, 8), q = 4, K = 50): time against N, the
+  number of candidate assignments (O(N⁴): Π over types of G(G+1)/2 + 1 interval runs) and, as the
+  peer measured in the same run, the multi-start best-response search on the same population
+  (which is not exhaustive), with the equilibria each finds;
+* the half-space count enumeration of the nonuniform game (two half-space types, N = 60, n = 2,
+  paper_binary dynamics), unchanged by issue 16.
 
 Times are the best of ``--repeats`` runs. Usage::
 
-    python benchmarks/bench_equilibrium.py [--steps 100] [--repeats 5] [--N 600]
+    python benchmarks/bench_equilibrium.py [--steps 100] [--repeats 5] [--N 600] [--quadric-N 20 50 100 150]
 """
 
 from __future__ import annotations
@@ -25,7 +32,7 @@ from math import comb
 
 import numpy as np
 
-from equilibrium import Empirical
+from equilibrium import AgentType, Empirical, NonuniformGame
 from equilibrium.presets import preset
 from equilibrium.riccati import riccati_gains
 
@@ -93,12 +100,54 @@ def bench_finite_N(N: int, steps: int, repeats: int) -> None:
           f"{[e.counts.tolist() for e in eqs]}")
 
 
+def bench_quadric_exhaustive(sizes, repeats: int) -> None:
+    types = [AgentType(A=[[0.0]], B=[[1.0]], M=[0.5, 20.0], weight=0.3),
+             AgentType(A=[[0.0]], B=[[1.0]], M=[20.0, 8.0], weight=0.7)]
+    game = NonuniformGame(types, [[-1.0], [1.0]], q=4.0, r=1.0, T=1.0, steps=50)
+    for N in sizes:
+        rng = np.random.default_rng(0)
+        pop = Empirical(rng.normal(0.1, 0.5, (N, 1)))
+        a = (np.arange(N) >= round(0.3 * N)).astype(int)
+        reps = repeats if N <= 50 else 1
+        t_exh = best_time(lambda pop=pop, a=a: game.fixed_points(pop, agent_types=a, allow_empty=True,
+                                                                  max_lattice=10**9), reps)
+        eqs = game.fixed_points(pop, agent_types=a, allow_empty=True, max_lattice=10**9)
+        t_ms = best_time(lambda pop=pop, a=a: game.fixed_points(pop, agent_types=a, allow_empty=True,
+                                                                 exhaustive=False), reps)
+        ms = game.fixed_points(pop, agent_types=a, allow_empty=True, exhaustive=False)
+        cand = eqs.method.split("(")[1].split(" ")[0]
+        print(f"exhaustive quadric search, N = {N:>4} (l = 2, two types {np.bincount(a).tolist()}, K = 50): "
+              f"{t_exh:8.3f} s, {cand} candidates, {len(eqs)} equilibria (complete = {eqs.complete}); "
+              f"multi-start best response {t_ms:.3f} s, {len(ms)} equilibria (complete = {ms.complete}); "
+              f"ratio {t_exh / t_ms:.1f}x")
+
+
+def bench_halfspace_enumeration(repeats: int) -> None:
+    eye = np.eye(2)
+    types = [AgentType(A=eye, B=eye, M=50.0, weight=0.3), AgentType(A=[[1.0, 0.1], [0.0, 1.0]], B=eye, M=50.0)]
+    game = NonuniformGame(types, [[-20.0, 0.0], [20.0, 0.0]], q=1.0, r=1.0, T=1.0, steps=30)
+    rng = np.random.default_rng(3)
+    X0 = rng.multivariate_normal([0.5, 5.0], 15.0 * eye, 60)
+    a = rng.integers(0, 2, 60)
+    t = best_time(lambda: game.fixed_points(Empirical(X0), agent_types=a), repeats)
+    eqs = game.fixed_points(Empirical(X0), agent_types=a)
+    print(f"half-space count enumeration (N = 60, n = 2, K = 30): {t:.3f} s; {eqs.method}; counts by type "
+          f"{[e.counts_by_type.tolist() for e in eqs]}; mean paths (x_K) "
+          f"{[np.round(e.mean_path[-1], 10).tolist() for e in eqs]}")
+
+
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--steps", type=int, default=100)
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--N", type=int, default=600)
+    ap.add_argument("--quadric-N", type=int, nargs="*", default=[20, 50, 100, 150])
+    ap.add_argument("--only-nonuniform", action="store_true", help="skip the uniform solver's benchmarks")
     args = ap.parse_args(argv)
+    bench_halfspace_enumeration(args.repeats)
+    bench_quadric_exhaustive(args.quadric_N, args.repeats)
+    if args.only_nonuniform:
+        return
     bench_F_s("paper_binary", args.steps, args.repeats)
     bench_F_s("paper_three_targets", args.steps, args.repeats)
     bench_gaussian_fixed_points(args.steps, args.repeats)
