@@ -45,7 +45,7 @@ from __future__ import annotations
 
 import itertools
 from dataclasses import dataclass
-from math import prod
+from math import comb, prod
 
 import numpy as np
 
@@ -53,6 +53,8 @@ __all__ = ["SearchPlan", "consistent_assignments", "plan_search"]
 
 _SCREEN_RTOL = 1e-9     # rounding margin of the screen; the survivors are verified exactly
 _CHUNK = 4_000_000      # floats per vectorized chunk of (candidates × agents × targets)
+_MAX_VERTICES = 2_000_000   # (n+1)-subsets of a type's distinct states tried as vertices
+_ON_PLANE_RTOL = 1e-9   # lifted points this close to a vertex's hyperplane get both labels
 
 
 @dataclass(frozen=True)
@@ -83,6 +85,65 @@ def _groups(values: np.ndarray) -> tuple[np.ndarray, int]:
     return g, int(g_sorted[-1]) + 1 if v.size else 0
 
 
+def _spans(U: np.ndarray) -> bool:
+    """The distinct states U (G, n) affinely span R^n (else the dual arrangement has no vertex)."""
+    n = U.shape[1]
+    return U.shape[0] > n and np.linalg.matrix_rank(U[1:] - U[0]) == n
+
+
+def _vertex_labelings(X: np.ndarray, dq: np.ndarray) -> np.ndarray:
+    """Every set {i : dq_i + bᵀx_i + c ≤ 0} over (b, c) ∈ R^{n+1}, as (P, N) labels (0 = in the set).
+
+    Dual view: agent i is the hyperplane {(b, c) : x_iᵀb + c = −dq_i}; the sets are the sign
+    vectors of the cells of this arrangement (a tie goes to 0, which is the cell just below). If
+    the x_i affinely span R^n every cell has a vertex, where n + 1 of the hyperplanes with
+    independent normals (x_i, 1) meet. So: for each (n+1)-subset of the distinct lifted points,
+    the hyperplane (b, c) through them; points strictly below get 0, strictly above 1, and the
+    points on it (within a 1e-9 relative margin: the subset, plus any other coplanar point) get
+    every combination — a superset of the cells around that vertex. Duplicates are removed.
+    """
+    n = X.shape[1]
+    U, inv = np.unique(X, axis=0, return_inverse=True)
+    inv = inv.ravel()
+    G = U.shape[0]
+    du = np.zeros(G)
+    du[inv] = dq
+    subsets = np.array(list(itertools.combinations(range(G), n + 1)), dtype=np.int64)
+    A = np.concatenate([U[subsets], np.ones((*subsets.shape, 1))], axis=2)   # rows (x_i, 1)
+    det = np.linalg.det(A)
+    scale = np.prod(np.linalg.norm(A, axis=2), axis=1)
+    keep = np.abs(det) > 1e-12 * scale                                        # independent normals
+    subsets, A = subsets[keep], A[keep]
+    bc = np.linalg.solve(A, -du[subsets][..., None])[..., 0]                  # (S, n+1)
+    out = []
+    pats = np.array(list(itertools.product((0, 1), repeat=n + 1)), dtype=np.int8)
+    for c0 in range(0, subsets.shape[0], max(1, _CHUNK // G)):
+        sb, v = subsets[c0:c0 + _CHUNK // G], bc[c0:c0 + _CHUNK // G]
+        R = du[None] + v[:, :n] @ U.T + v[:, n:]
+        mag = np.abs(du)[None] + np.abs(v[:, :n]) @ np.abs(U).T + np.abs(v[:, n:])
+        on = np.abs(R) <= _ON_PLANE_RTOL * (1.0 + mag)
+        on[np.arange(sb.shape[0])[:, None], sb] = True
+        base = (R > 0).astype(np.int8)
+        k = on.sum(axis=1)
+        simple = np.flatnonzero(k == n + 1)
+        if simple.size:                                                       # the generic vertex: 2^{n+1} cells
+            lab = np.repeat(base[simple], pats.shape[0], axis=0)
+            rows = np.repeat(np.arange(simple.size), pats.shape[0])
+            lab[np.arange(lab.shape[0])[:, None], sb[simple][rows]] = np.tile(pats, (simple.size, 1))
+            out.append(np.unique(lab, axis=0))
+        for r in np.flatnonzero(k > n + 1):                                   # degenerate: more points on the plane
+            idx = np.flatnonzero(on[r])
+            if idx.size > 16:
+                raise ValueError(f"{idx.size} lifted states lie on one hyperplane: too degenerate for the "
+                                 "vertex enumeration (use exhaustive=False)")
+            pk = np.array(list(itertools.product((0, 1), repeat=idx.size)), dtype=np.int8)
+            lab = np.repeat(base[r:r + 1], pk.shape[0], axis=0)
+            lab[:, idx] = pk
+            out.append(lab)
+    labels = np.unique(np.concatenate(out), axis=0)
+    return labels[:, inv]
+
+
 def _gamma(data, j: int, k: int) -> float:
     return float(data.Gamma0[j, 0, 0] - data.Gamma0[k, 0, 0])
 
@@ -106,11 +167,16 @@ def plan_search(game, st) -> SearchPlan:
             _, G = _groups(X[:, 0])
             kinds.append("runs")
             sizes.append(G * (G + 1) // 2 + 1)
+        elif l == 2 and _spans(np.unique(X, axis=0)) and comb(np.unique(X, axis=0).shape[0], n + 1) <= _MAX_VERTICES:
+            G = np.unique(X, axis=0).shape[0]
+            kinds.append("vertices")
+            sizes.append(sum(comb(G, i) for i in range(n + 2)))          # cells of G hyperplanes in R^{n+1}
         else:
             kinds.append("all")
             sizes.append(l ** Nt)
     total = prod(sizes)
-    names = {"runs": "interval runs", "prefixes": "threshold prefixes", "all": "all labelings"}
+    names = {"runs": "interval runs", "prefixes": "threshold prefixes", "all": "all labelings",
+             "vertices": "lifted half-space cells (at most)"}
     parts = [f"type {th}: {sizes[th]} {names[k]}" for th, k in enumerate(kinds) if k != "empty"]
     desc = f"exhaustive lifted-partition enumeration ({total} candidate assignments: {', '.join(parts)})"
     return SearchPlan(kinds=tuple(kinds), sizes=tuple(sizes), candidates=total, description=desc)
@@ -156,6 +222,10 @@ def _labelings(game, st, th: int, kind: str):
         full = np.zeros(a.size + 1, dtype=bool)
         full[0] = True
         return labels, wit, full
+    if kind == "vertices":
+        dq = 0.5 * np.einsum("ni,ik,nk->n", X, d.Gamma0[0] - d.Gamma0[1], X)
+        labels = _vertex_labelings(X, dq)
+        return labels, np.full((labels.shape[0], 4), -1, dtype=np.int64), np.ones(labels.shape[0], dtype=bool)
     if kind == "all":
         labels = np.array(list(itertools.product(range(l), repeat=Nt)), dtype=np.int8).reshape(-1, Nt)
         return labels, np.full((labels.shape[0], 4), -1, dtype=np.int64), np.ones(labels.shape[0], dtype=bool)
@@ -184,39 +254,56 @@ class _Screen:
         self.du = np.empty((C, Tn, l))
         self.dL = np.empty((C, Tn, l, p))
         self.dQ = np.empty((C, Tn, l, p, p))
-        chunk = max(1, int(2e7 // (D * D)))
-        eye = np.eye(D)
+        Om = np.stack([grp.Omap for d in data for grp in d.groups]).reshape(-1, D * Kn)
+        member = np.zeros((Tn, l, Om.shape[0]))                             # (θ, j) → its group's row of Om
+        row = 0
+        for th, d in enumerate(data):
+            for gi in range(len(d.groups)):
+                member[th, d.group_of == gi, row] = 1.0
+                row += 1
+        # I − L depends on the counts per (type, group) only: one inverse per distinct signature
+        usig, sid = np.unique(np.einsum("ctj,tjg->cg", count_vectors, member), axis=0, return_inverse=True)
+        sid = sid.ravel()
+        r = np.einsum("ctj,tjd->cd", count_vectors, o0) / N
+        u = np.empty((C, D))
+        U = np.empty((C, D, p))
+        diag = np.arange(D)
+        order = np.argsort(sid, kind="stable")
+        bounds = np.searchsorted(sid[order], np.arange(usig.shape[0] + 1))
+        chunk = max(1, int(4e6 // (D * D)))
+        for c0 in range(0, usig.shape[0], chunk):
+            sg = usig[c0:c0 + chunk]
+            Mat = np.zeros((sg.shape[0], D, D))
+            Mat[:, :, :Kn] = -((sg / N) @ Om).reshape(-1, D, Kn)
+            Mat[:, diag, diag] += 1.0
+            Minv = np.linalg.inv(Mat)
+            MinvE = Minv @ E
+            for k in range(sg.shape[0]):          # loop over signatures (≤ Π_θ (N_θ + 1) for l = 2)
+                mem = order[bounds[c0 + k]:bounds[c0 + k + 1]]
+                u[mem] = r[mem] @ Minv[k].T
+                U[mem] = MinvE[k]
+        chunk = max(1, int(4e6 // (Kn * max(p, 1))))
         for c0 in range(0, C, chunk):
-            cv = count_vectors[c0:c0 + chunk]                               # (c, T, l)
-            Mat = np.broadcast_to(eye, (cv.shape[0], D, D)).copy()
-            for th, d in enumerate(data):
-                for gi, grp in enumerate(d.groups):
-                    w = cv[:, th, d.group_of == gi].sum(axis=1) / N
-                    if np.any(w):
-                        Mat[:, :, :Kn] -= w[:, None, None] * grp.Omap
-            r = np.einsum("ctj,tjd->cd", cv, o0) / N
-            rhs = np.concatenate([r[:, :, None], np.broadcast_to(E, (cv.shape[0], D, p))], axis=2)
-            sol = np.linalg.solve(Mat, rhs)
-            ua, Ua = sol[:, :Kn, 0], sol[:, :Kn, 1:]                        # active part x̂_{0..K−1}
-            sl = slice(c0, c0 + cv.shape[0])
+            ua, Ua = u[c0:c0 + chunk, :Kn], U[c0:c0 + chunk, :Kn]           # active part x̂_{0..K−1}
+            sl = slice(c0, c0 + ua.shape[0])
             for th, d in enumerate(data):
                 o0a = d.o0[:, :K].reshape(l, Kn)
                 for gi, grp in enumerate(d.groups):
                     js = np.flatnonzero(d.group_of == gi)
                     Oa = grp.Omap[:Kn]
                     Ou = ua @ Oa.T                                          # (c, Kn) Oa u
-                    OU = np.einsum("qk,ckp->cqp", Oa, Ua)                   # (c, Kn, p) Oa U
+                    OU = np.matmul(Oa, Ua)                                  # (c, Kn, p) Oa U
                     bu = ua @ grp.Bx.T                                      # (c, n)
-                    bU = np.einsum("ak,ckp->cap", grp.Bx, Ua)               # (c, n, p)
+                    bU = np.matmul(grp.Bx, Ua)                              # (c, n, p)
                     quad_u = np.einsum("ck,ck->c", ua, Ou)
-                    lin_q = np.einsum("ck,ckp->cp", ua, OU) + np.einsum("ck,ckp->cp", Ou, Ua)  # uᵀ(Oa + Oaᵀ)U
-                    Q = np.einsum("ckp,ckq->cpq", Ua, OU)
+                    lin_q = (np.matmul(ua[:, None, :], OU) + np.matmul(Ou[:, None, :], Ua))[:, 0]  # uᵀ(Oa + Oaᵀ)U
+                    Q = np.matmul(np.swapaxes(Ua, 1, 2), OU)
                     Q = -0.25 * Qd * (Q + np.swapaxes(Q, 1, 2))
                     for j in js:
                         self.bu[sl, th, j] = d.beta00[j] + bu
                         self.bU[sl, th, j] = bU
                         self.du[sl, th, j] = d.delta00[j] - Qd * ua @ o0a[j] - 0.5 * Qd * quad_u
-                        self.dL[sl, th, j] = -Qd * np.einsum("ckp,k->cp", Ua, o0a[j]) - 0.5 * Qd * lin_q
+                        self.dL[sl, th, j] = -Qd * (o0a[j] @ Ua) - 0.5 * Qd * lin_q
                         self.dQ[sl, th, j] = Q
 
 
@@ -228,7 +315,8 @@ def consistent_assignments(game, st, plan: SearchPlan):
         screened the number of candidates that passed the screen (before exact verification).
     """
     l, n, Tn = game.l, game.n, game.n_types
-    live = [th for th in range(Tn) if plan.kinds[th] != "empty"]
+    live = sorted((th for th in range(Tn) if plan.kinds[th] != "empty"),          # witness-checked types first
+                  key=lambda th: plan.kinds[th] in ("vertices", "all"))
     labs, wits, fulls, sums, cids, ucnt = {}, {}, {}, {}, {}, {}
     for th in live:
         L, W, F = _labelings(game, st, th, plan.kinds[th])

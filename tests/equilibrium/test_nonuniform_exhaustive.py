@@ -181,6 +181,35 @@ def test_labelings_are_every_partition_a_path_can_produce():
             assert ch.tobytes() in known
 
 
+def test_lifted_cells_in_two_dimensions_hold_every_partition_a_path_can_produce():
+    """n = 2 quadric type: the vertex enumeration of the lifted arrangement, with repeated states and
+    three collinear states (a degenerate vertex); random paths' choices are always enumerated."""
+    from equilibrium.nonuniform_exhaustive import _labelings
+
+    rng = np.random.default_rng(8)
+    eye = np.eye(2)
+    types = [AgentType(A=[[0.0, 1.0], [0.0, 0.0]], B=eye, M=[1.0, 9.0]), AgentType(A=eye, B=eye, M=3.0)]
+    game = NonuniformGame(types, [[-1.0, 0.0], [1.0, 0.5]], q=2.0, steps=8)
+    X0 = rng.normal(0.0, 1.0, (24, 2))
+    X0[1] = X0[0]
+    X0[2] = 0.5 * (X0[3] + X0[4])
+    a = np.zeros(24, dtype=int)
+    a[18:] = 1
+    st = make_statistics(game, Empirical(X0), a)
+    plan = plan_search(game, st)
+    assert plan.kinds == ("vertices", "prefixes")
+    labels, _, _ = _labelings(game, st, 0, "vertices")
+    known = {r.tobytes() for r in labels}
+    assert len(known) == labels.shape[0] <= plan.sizes[0]
+    hit = set()
+    for _ in range(2000):
+        path = rng.normal(0.0, 2.0, (1, 2)) + rng.normal(0.0, 2.0, (9, 2)) * rng.uniform(0.0, 1.0)
+        ch = game.cost_to_go(X0, path, agent_types=a).argmin(axis=1)[a == 0].astype(np.int8)
+        assert ch.tobytes() in known
+        hit.add(ch.tobytes())
+    assert len(hit) >= 20
+
+
 # ---------------------------------------------------------------------------------------------
 # the complete flag and the choice of search
 # ---------------------------------------------------------------------------------------------
