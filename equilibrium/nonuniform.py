@@ -36,7 +36,8 @@ The population mean of the best responses to x̂ is the operator G_p of eq:meani
 
 where types are independent of the initial states (Gaussian or Gaussian-mixture populations with
 type weights w_θ), or an Empirical population with each agent's type given (w_θ = N_θ/N). Its
-fixed points (:mod:`equilibrium.nonuniform_solver`) are the equilibria.
+fixed points (:mod:`equilibrium.nonuniform_solver`; all of them, certified, for Empirical
+populations: :mod:`equilibrium.nonuniform_exhaustive`) are the equilibria.
 """
 
 from __future__ import annotations
@@ -579,7 +580,10 @@ class NonuniformGame(TimeGrid):
         return st.G(path.ravel())[0].reshape(self.steps + 1, self.n)
 
     def fixed_points(self, population, agent_types=None, **options):
-        """Every fixed point of G_p found, as :class:`NonuniformEquilibrium` sorted by social cost.
+        """The fixed points of G_p found, as :class:`NonuniformEquilibrium` sorted by social cost:
+        every one when the result's ``complete`` is True (the exhaustive Empirical searches), those
+        reached by the starts otherwise (Gaussian / mixture populations, or beyond ``max_lattice``;
+        see the result's ``coverage``).
 
         See :func:`equilibrium.nonuniform_solver.nonuniform_fixed_points` for methods and options.
         """

@@ -23,7 +23,13 @@ types is screened and the survivors are verified exactly:
   the basin of target 1 (γ > 0) or of target 2 (γ < 0) is an interval: the candidate labelings
   are the contiguous runs of the agents sorted by x (equal x never split), G(G + 1)/2 + 1 of them
   for G distinct values — every labeling any path can produce, and no more than O(N_θ²);
-* otherwise (l ≥ 3, or a quadric type with n ≥ 2): all l^{N_θ} labelings of the type.
+* quadric type, l = 2, n ≥ 2: the sets {i : d_i + bᵀx_i + c ≤ 0}, d_i = a_i1 − a_i2, are the cells
+  of the arrangement of the N_θ dual hyperplanes {(b, c) : x_iᵀb + c = −d_i} in R^{n+1}. When the
+  x_i affinely span R^n every cell has a vertex, so the cells are enumerated from the hyperplanes
+  through each (n+1)-subset of distinct lifted points, with every labeling of the points on it
+  (:func:`_vertex_labelings`): at most Σ_{i ≤ n+1} C(G, i) = O(G^{n+1}) distinct labelings from
+  C(G, n+1) subsets;
+* otherwise (l ≥ 3, or states that do not span R^n): all l^{N_θ} labelings of the type.
 
 Screening: for all candidates with the same count vector n the system matrix I − L(n) is the same,
 so it is factored once per count vector (Π_θ C(N_θ + l − 1, l − 1) of them, batched) and x̂ is
@@ -36,9 +42,14 @@ argmin rule), so the result is exactly the set of assignments c with choices(x̂
 rounding in the order of the projected scores w (half-space types), the same caveat as the
 half-space count enumeration.
 
-Complexity, l = 2: Π_θ (G_θ(G_θ + 1)/2 + 1) candidates over the quadric types times Π_θ (N_θ + 1)
-over the half-space types, each O(N). Two quadric types with N = 100 (50 + 50): 1.6·10⁶
-candidates, seconds (``benchmarks/bench_equilibrium.py``).
+Complexity, l = 2: the product over the types of their candidate counts — G(G + 1)/2 + 1 (quadric,
+n = 1), O(G^{n+1}) (quadric, n ≥ 2), N_θ + 1 (half-space) — each screened in O(1) (interval
+runs, prefixes: four witness agents, by convexity of the basin) or O(N_θ) (the other kinds), plus
+one (K+1)n matrix inverse per distinct (type, group) count signature. Two quadric scalar types,
+N = 100 (30 + 70): 1.2·10⁶ candidates, about 3 s; N = 200: 1.8·10⁷ candidates, under a minute
+(``benchmarks/bench_equilibrium.py``); the cost grows like N⁴. The paper_binary_preferences
+Empirical example (n = 2, N = 60: a quadric type of 18 and a half-space type of 42 agents):
+4·10⁴ candidates, under a second. l ≥ 3: l^N, practical to N ≈ 12.
 """
 
 from __future__ import annotations

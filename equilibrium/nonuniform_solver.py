@@ -27,8 +27,19 @@ assignment whose path reproduces it.
   with some path is a threshold assignment. All per-type count vectors are enumerated
   (Π_θ C(N_θ + l − 1, l − 1) candidates, the nonuniform analogue of Theorem ``theorem:fixed1`` and
   of eq:finiteop) and each candidate is verified by exact counting: this finds *every* fixed point.
-* Otherwise (quadric basins), best-response iteration c ← choices(x̂(c)) from the same starts,
-  with cycle detection; it finds the fixed points that attract some start, not necessarily all.
+* Otherwise (quadric basins), the lifted-partition enumeration of
+  :mod:`equilibrium.nonuniform_exhaustive`: the candidate assignments are the labelings that
+  some path can produce (interval runs for n = 1, cells of a lifted hyperplane arrangement for
+  n ≥ 2, l = 2; all lᴺ labelings for l ≥ 3), each screened and verified: also *every* fixed point.
+* When the exhaustive search has more than ``max_lattice`` candidates (or ``exhaustive=False``):
+  best-response iteration c ← choices(x̂(c)) from the starts above, with cycle detection; it finds
+  the fixed points that attract some start, not necessarily all (``complete`` is False).
+
+Completeness. The result's ``complete`` is True exactly when an exhaustive search ran (Empirical
+only). Multi-start searches (Newton for distributions, best response for Empirical) report a
+:class:`~equilibrium.result.Coverage`: how many starts reached each fixed point and the
+Good–Turing estimate f₁/n of the chance that one more start would find a new one (a heuristic;
+tests check the default starts against families whose answer is known otherwise).
 
 Every returned equilibrium is re-verified: Empirical fixed points reproduce their own choices
 exactly and have residual |G_p(x̂) − x̂|_∞ at rounding level.
@@ -375,7 +386,9 @@ def nonuniform_fixed_points(game, population, agent_types=None, *, tol: float = 
                             lattice: int | None = None, uniform_starts: bool = True, starts=(),
                             dedupe: float = 1e-6, exhaustive: bool | None = None, max_lattice: int = 2_000_000,
                             allow_empty: bool = False, stability: bool = True, **stat_options) -> Equilibria:
-    """Every fixed point x̂ = G_p(x̂) found (module docstring), sorted by social cost (ascending).
+    """The fixed points x̂ = G_p(x̂) found (module docstring), sorted by social cost (ascending): all
+    of them when the result's ``complete`` is True (exhaustive Empirical search), else those the
+    starts reached (``coverage`` says how well).
 
     Args:
         game: the :class:`~equilibrium.nonuniform.NonuniformGame`.
@@ -389,14 +402,19 @@ def nonuniform_fixed_points(game, population, agent_types=None, *, tol: float = 
             of the type's M_j; for Empirical populations with the Gaussian fitted to X0).
         starts: extra start paths, each (K+1, n).
         dedupe: two fixed points are the same if their paths differ by ≤ dedupe · scale.
-        exhaustive: Empirical only: enumerate all per-type count vectors (requires every type to
-            be a half-space type); None: whenever possible and at most ``max_lattice`` candidates.
+        exhaustive: Empirical only: True: the exhaustive search (count enumeration for half-space
+            types, lifted-partition enumeration otherwise; ValueError beyond ``max_lattice``
+            candidates); False: multi-start best response; None: exhaustive whenever it has at
+            most ``max_lattice`` candidates.
+        max_lattice: the largest number of candidates of an exhaustive search run by default.
         allow_empty: return an empty list instead of raising :class:`NoFixedPointError`.
         stability: compute the spectral radius of the Jacobian (distributions).
         stat_options: quadric method options (tol, qmc_log2, reps, seed, fd_step).
 
     Returns:
-        :class:`~equilibrium.result.Equilibria` of :class:`NonuniformEquilibrium`.
+        :class:`~equilibrium.result.Equilibria` of :class:`NonuniformEquilibrium`, with
+        ``complete`` (True: exhaustive), ``coverage`` (multi-start searches, else None),
+        ``method`` and a ``message`` that says which search ran and why.
     """
     with single_threaded_blas():
         return _fixed_points(game, population, agent_types, tol, max_iter, lattice, uniform_starts, starts, dedupe,
