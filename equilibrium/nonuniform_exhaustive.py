@@ -141,7 +141,7 @@ def _vertex_labelings(X: np.ndarray, dq: np.ndarray) -> np.ndarray:
             lab = np.repeat(base[simple], pats.shape[0], axis=0)
             rows = np.repeat(np.arange(simple.size), pats.shape[0])
             lab[np.arange(lab.shape[0])[:, None], sb[simple][rows]] = np.tile(pats, (simple.size, 1))
-            out.append(np.unique(lab, axis=0))
+            out.append(lab)
         for r in np.flatnonzero(k > n + 1):                                   # degenerate: more points on the plane
             idx = np.flatnonzero(on[r])
             if idx.size > 16:
@@ -151,8 +151,15 @@ def _vertex_labelings(X: np.ndarray, dq: np.ndarray) -> np.ndarray:
             lab = np.repeat(base[r:r + 1], pk.shape[0], axis=0)
             lab[:, idx] = pk
             out.append(lab)
-    labels = np.unique(np.concatenate(out), axis=0)
+    labels = _unique_rows(np.concatenate(out))
     return labels[:, inv]
+
+
+def _unique_rows(lab: np.ndarray) -> np.ndarray:
+    """The distinct rows of a (P, G) 0/1 array (sorted by their packed bits)."""
+    packed = np.ascontiguousarray(np.packbits(lab.astype(bool), axis=1))
+    _, first = np.unique(packed.view(f"V{packed.shape[1]}").ravel(), return_index=True)
+    return lab[first]
 
 
 def _gamma(data, j: int, k: int) -> float:

@@ -184,7 +184,7 @@ def test_empirical_rollout_reproduces_the_mean_path_and_the_anticipated_costs(ga
     X0 = POP.sample(N, rng)
     idx = rng.integers(0, 2, N)
     eqs = game.fixed_points(Empirical(X0), agent_types=idx)
-    assert eqs.method.startswith("best-response")
+    assert eqs.complete and eqs.method.startswith("exhaustive lifted-partition")  # quadric basins, certified
     for eq in eqs:
         X, U = eq.rollout(X0)  # the population's own types are used (N rows)
         X2, _ = eq.rollout(X0, agent_types=idx)
