@@ -19,6 +19,13 @@ Prints:
 * the half-space count enumeration of the nonuniform game (two half-space types, N = 60, n = 2,
   paper_binary dynamics), unchanged by issue 16.
 
+``--untouched`` prints only result digests (SHA-1 of the mean paths and splits) and times of the
+half-space count enumeration (N = 200) and of the uniform solver (paper_binary,
+paper_three_targets; Gaussian and N = 600 Empirical), to compare two checkouts in one session::
+
+    PYTHONPATH=/work/main python benchmarks/bench_equilibrium.py --untouched
+    PYTHONPATH=. python benchmarks/bench_equilibrium.py --untouched
+
 Times are the best of ``--repeats`` runs. Usage::
 
     python benchmarks/bench_equilibrium.py [--steps 100] [--repeats 5] [--N 600] [--quadric-N 20 50 100 150]
@@ -27,6 +34,7 @@ Times are the best of ``--repeats`` runs. Usage::
 from __future__ import annotations
 
 import argparse
+import hashlib
 import time
 from math import comb
 
@@ -136,6 +144,33 @@ def bench_halfspace_enumeration(repeats: int) -> None:
           f"{[np.round(e.mean_path[-1], 10).tolist() for e in eqs]}")
 
 
+def _digest(eqs) -> str:
+    h = hashlib.sha1()
+    for e in eqs:
+        h.update(np.ascontiguousarray(e.mean_path).tobytes())
+        h.update(np.ascontiguousarray(e.split).tobytes())
+    return h.hexdigest()[:12]
+
+
+def bench_untouched(repeats: int) -> None:
+    eye = np.eye(2)
+    types = [AgentType(A=eye, B=eye, M=50.0, weight=0.3), AgentType(A=[[1.0, 0.1], [0.0, 1.0]], B=eye, M=50.0)]
+    game = NonuniformGame(types, [[-20.0, 0.0], [20.0, 0.0]], q=1.0, r=1.0, T=1.0, steps=30)
+    rng = np.random.default_rng(3)
+    X0 = rng.multivariate_normal([0.5, 5.0], 15.0 * eye, 200)
+    a = rng.integers(0, 2, 200)
+    runs = [("half-space count enumeration, N = 200", lambda: game.fixed_points(Empirical(X0), agent_types=a))]
+    for name in ("paper_binary", "paper_three_targets"):
+        p = preset(name)
+        g, pop = p.game(), p.population()
+        XE = Empirical(pop.sample(600, np.random.default_rng(0)))
+        runs.append((f"uniform Gaussian {name}", lambda g=g, pop=pop: g.fixed_points(pop)))
+        runs.append((f"uniform Empirical N = 600 {name}", lambda g=g, XE=XE: g.fixed_points(XE, allow_empty=True)))
+    for label, fn in runs:
+        eqs = fn()
+        print(f"{label:<45} {best_time(fn, repeats) * 1e3:9.2f} ms  {len(eqs)} equilibria  digest {_digest(eqs)}")
+
+
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--steps", type=int, default=100)
@@ -143,7 +178,11 @@ def main(argv=None) -> None:
     ap.add_argument("--N", type=int, default=600)
     ap.add_argument("--quadric-N", type=int, nargs="*", default=[20, 50, 100, 150])
     ap.add_argument("--only-nonuniform", action="store_true", help="skip the uniform solver's benchmarks")
+    ap.add_argument("--untouched", action="store_true", help="only the digests and times of the unchanged solvers")
     args = ap.parse_args(argv)
+    if args.untouched:
+        bench_untouched(args.repeats)
+        return
     bench_halfspace_enumeration(args.repeats)
     bench_quadric_exhaustive(args.quadric_N, args.repeats)
     if args.only_nonuniform:

@@ -64,7 +64,7 @@ __all__ = ["SearchPlan", "consistent_assignments", "plan_search"]
 
 _SCREEN_RTOL = 1e-9     # rounding margin of the screen; the survivors are verified exactly
 _CHUNK = 4_000_000      # floats per vectorized chunk of (candidates × agents × targets)
-_MAX_VERTICES = 2_000_000   # (n+1)-subsets of a type's distinct states tried as vertices
+_MAX_VERTICES = 200_000     # (n+1)-subsets of a type's distinct states tried as vertices
 _ON_PLANE_RTOL = 1e-9   # lifted points this close to a vertex's hyperplane get both labels
 
 
@@ -141,7 +141,7 @@ def _vertex_labelings(X: np.ndarray, dq: np.ndarray) -> np.ndarray:
             lab = np.repeat(base[simple], pats.shape[0], axis=0)
             rows = np.repeat(np.arange(simple.size), pats.shape[0])
             lab[np.arange(lab.shape[0])[:, None], sb[simple][rows]] = np.tile(pats, (simple.size, 1))
-            out.append(lab)
+            out.append(_unique_rows(lab))
         for r in np.flatnonzero(k > n + 1):                                   # degenerate: more points on the plane
             idx = np.flatnonzero(on[r])
             if idx.size > 16:
