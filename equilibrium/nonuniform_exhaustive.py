@@ -60,12 +60,16 @@ from math import comb, prod
 
 import numpy as np
 
-__all__ = ["SearchPlan", "consistent_assignments", "plan_search"]
+__all__ = ["DegenerateArrangement", "SearchPlan", "consistent_assignments", "plan_search"]
 
 _SCREEN_RTOL = 1e-9     # rounding margin of the screen; the survivors are verified exactly
 _CHUNK = 4_000_000      # floats per vectorized chunk of (candidates × agents × targets)
 _MAX_VERTICES = 200_000     # (n+1)-subsets of a type's distinct states tried as vertices
 _ON_PLANE_RTOL = 1e-9   # lifted points this close to a vertex's hyperplane get both labels
+
+
+class DegenerateArrangement(ValueError):
+    """More than 16 lifted states on one hyperplane: the vertex enumeration would need 2^k labelings."""
 
 
 @dataclass(frozen=True)
@@ -145,8 +149,8 @@ def _vertex_labelings(X: np.ndarray, dq: np.ndarray) -> np.ndarray:
         for r in np.flatnonzero(k > n + 1):                                   # degenerate: more points on the plane
             idx = np.flatnonzero(on[r])
             if idx.size > 16:
-                raise ValueError(f"{idx.size} lifted states lie on one hyperplane: too degenerate for the "
-                                 "vertex enumeration (use exhaustive=False)")
+                raise DegenerateArrangement(f"{idx.size} lifted states lie on one hyperplane: too degenerate "
+                                            "for the vertex enumeration (use exhaustive=False)")
             pk = np.array(list(itertools.product((0, 1), repeat=idx.size)), dtype=np.int8)
             lab = np.repeat(base[r:r + 1], pk.shape[0], axis=0)
             lab[:, idx] = pk

@@ -55,7 +55,7 @@ import numpy as np
 from ._blas import single_threaded_blas
 from .fixed_points import NoFixedPointError, simplex_lattice
 from .gaussian_polytope import StandardPolytope
-from .nonuniform_exhaustive import consistent_assignments, plan_search
+from .nonuniform_exhaustive import DegenerateArrangement, consistent_assignments, plan_search
 from .nonuniform_quadric import argmin_cells
 from .nonuniform_result import BasinStatistics, NonuniformEquilibrium, PathCoefficients
 from .populations import Empirical, Gaussian, GaussianMixture
@@ -455,10 +455,16 @@ def _fixed_points(game, population, agent_types, tol, max_iter, lattice, uniform
                                  f"than max_lattice = {max_lattice} ({plan.description})")
             if use_exh:
                 method = plan.description
-                hits, screened = consistent_assignments(game, st, plan)
-                notes.append(f"{screened} candidate(s) passed the screen")
-                for x, res, _ch in hits:
-                    found.append((x, res, 0, "enumeration"))
+                try:
+                    hits, screened = consistent_assignments(game, st, plan)
+                except DegenerateArrangement as err:
+                    if exhaustive:
+                        raise
+                    use_exh, why = False, str(err)
+                else:
+                    notes.append(f"{screened} candidate(s) passed the screen")
+                    for x, res, _ch in hits:
+                        found.append((x, res, 0, "enumeration"))
             else:
                 why = ("exhaustive=False" if exhaustive is not None else
                        f"{plan.description.replace('exhaustive lifted-partition enumeration (', '(')} exceed "
@@ -474,6 +480,9 @@ def _fixed_points(game, population, agent_types, tol, max_iter, lattice, uniform
                 else:
                     notes.append(f"{name}: {note}")
     else:
+        if exhaustive:
+            raise ValueError("exhaustive=True is for Empirical populations: there is no certified search for "
+                             "Gaussian / mixture populations (multi-start Newton with a coverage report)")
         method = "Newton (structured Jacobian), multi-start"
         why = "no certified search for Gaussian / mixture populations"
         start_paths = _starts(game, st, population, lattice, uniform_starts, starts)

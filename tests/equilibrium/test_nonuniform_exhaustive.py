@@ -232,3 +232,25 @@ def test_complete_is_true_exactly_when_the_search_is_exhaustive():
     g = game.fixed_points(Gaussian([0.1], [[0.25]]))
     assert g.complete is False and g.coverage.n_reached >= len(g) >= 1
     assert "not certified complete (no certified search for Gaussian" in g.message
+    with pytest.raises(ValueError, match="exhaustive=True is for Empirical populations"):
+        game.fixed_points(Gaussian([0.1], [[0.25]]), exhaustive=True)
+
+
+def test_a_degenerate_lifted_arrangement_falls_back_and_says_so():
+    """States on a circle with an isotropic quadric type: their lifted points are coplanar, one vertex
+    carries 20 hyperplanes, beyond the vertex enumeration (2^20 labelings)."""
+    from equilibrium.nonuniform_exhaustive import DegenerateArrangement
+
+    eye = np.eye(2)
+    types = [AgentType(A=np.zeros((2, 2)), B=eye, M=[1.0, 9.0]), AgentType(A=eye, B=eye, M=3.0)]
+    game = NonuniformGame(types, [[-1.0, 0.0], [1.0, 0.5]], q=2.0, steps=6)
+    ang = np.linspace(0.0, 2.0 * np.pi, 20, endpoint=False)
+    X0 = np.concatenate([np.stack([np.cos(ang), np.sin(ang)], axis=1), [[0.1, 0.2], [0.3, -0.1], [2.0, 1.0]]])
+    a = np.array([0] * 21 + [1, 1])
+    st = make_statistics(game, Empirical(X0), a)
+    assert plan_search(game, st).kinds == ("vertices", "prefixes")
+    eqs = game.fixed_points(Empirical(X0), agent_types=a, allow_empty=True)
+    assert eqs.complete is False and eqs.method.startswith("best-response")
+    assert "too degenerate for the vertex enumeration" in eqs.message
+    with pytest.raises(DegenerateArrangement, match="20 lifted states lie on one hyperplane"):
+        game.fixed_points(Empirical(X0), agent_types=a, exhaustive=True)
