@@ -467,8 +467,8 @@ def _fixed_points(game, population, agent_types, tol, max_iter, lattice, uniform
                         found.append((x, res, 0, "enumeration"))
             else:
                 why = ("exhaustive=False" if exhaustive is not None else
-                       f"{plan.description.replace('exhaustive lifted-partition enumeration (', '(')} exceed "
-                       f"max_lattice = {max_lattice}")
+                       f"the exhaustive quadric search has {plan.candidates} candidate assignments > max_lattice = "
+                       f"{max_lattice}")
         complete = use_exh
         if not use_exh:
             method = "best-response iteration on assignments (multi-start)"

@@ -219,7 +219,7 @@ def test_complete_is_true_exactly_when_the_search_is_exhaustive():
     assert game.fixed_points(pop, agent_types=a).complete is True
     small = game.fixed_points(pop, agent_types=a, max_lattice=10, allow_empty=True)
     assert small.complete is False and small.method.startswith("best-response")
-    assert "exceed max_lattice = 10" in small.message and small.coverage.n_starts > 0
+    assert "candidate assignments > max_lattice = 10" in small.message and small.coverage.n_starts > 0
     with pytest.raises(ValueError, match="more than max_lattice = 10"):
         game.fixed_points(pop, agent_types=a, max_lattice=10, exhaustive=True)
     # half-space types: the count enumeration, complete
