@@ -90,6 +90,11 @@ class SearchPlan:
     description: str
 
 
+def count_text(k: int) -> str:
+    """An integer for a message: exact up to 10¹², else in scientific notation (lᴺ can be huge)."""
+    return str(k) if k < 10**12 else f"{float(k):.3g}"
+
+
 def _groups(values: np.ndarray) -> tuple[np.ndarray, int]:
     """Group index of each entry in ascending order of value (equal values share a group)."""
     order = np.argsort(values, kind="stable")
@@ -199,8 +204,8 @@ def plan_search(game, st) -> SearchPlan:
     total = prod(sizes)
     names = {"runs": "interval runs", "prefixes": "threshold prefixes", "all": "all labelings",
              "vertices": "lifted half-space cells (at most)"}
-    parts = [f"type {th}: {sizes[th]} {names[k]}" for th, k in enumerate(kinds) if k != "empty"]
-    desc = f"exhaustive lifted-partition enumeration ({total} candidate assignments: {', '.join(parts)})"
+    parts = [f"type {th}: {count_text(sizes[th])} {names[k]}" for th, k in enumerate(kinds) if k != "empty"]
+    desc = f"exhaustive lifted-partition enumeration ({count_text(total)} candidate assignments: {', '.join(parts)})"
     return SearchPlan(kinds=tuple(kinds), sizes=tuple(sizes), candidates=total, description=desc)
 
 

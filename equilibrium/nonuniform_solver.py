@@ -55,7 +55,7 @@ import numpy as np
 from ._blas import single_threaded_blas
 from .fixed_points import NoFixedPointError, simplex_lattice
 from .gaussian_polytope import StandardPolytope
-from .nonuniform_exhaustive import DegenerateArrangement, consistent_assignments, plan_search
+from .nonuniform_exhaustive import DegenerateArrangement, consistent_assignments, count_text, plan_search
 from .nonuniform_quadric import argmin_cells
 from .nonuniform_result import BasinStatistics, NonuniformEquilibrium, PathCoefficients
 from .populations import Empirical, Gaussian, GaussianMixture
@@ -451,8 +451,8 @@ def _fixed_points(game, population, agent_types, tol, max_iter, lattice, uniform
             plan = plan_search(game, st)
             use_exh = plan.candidates <= max_lattice if exhaustive is None else bool(exhaustive)
             if use_exh and plan.candidates > max_lattice:
-                raise ValueError(f"the exhaustive quadric search has {plan.candidates} candidate assignments, more "
-                                 f"than max_lattice = {max_lattice} ({plan.description})")
+                raise ValueError(f"the exhaustive quadric search has {count_text(plan.candidates)} candidate "
+                                 f"assignments, more than max_lattice = {max_lattice} ({plan.description})")
             if use_exh:
                 method = plan.description
                 try:
@@ -467,8 +467,8 @@ def _fixed_points(game, population, agent_types, tol, max_iter, lattice, uniform
                         found.append((x, res, 0, "enumeration"))
             else:
                 why = ("exhaustive=False" if exhaustive is not None else
-                       f"the exhaustive quadric search has {plan.candidates} candidate assignments > max_lattice = "
-                       f"{max_lattice}")
+                       f"the exhaustive quadric search has {count_text(plan.candidates)} candidate assignments "
+                       f"> max_lattice = {max_lattice}")
         complete = use_exh
         if not use_exh:
             method = "best-response iteration on assignments (multi-start)"
