@@ -92,7 +92,11 @@ def _instance(seed):
     """Seeds 0–13: the scalar binary set-up (A = 0, B = 1, p = ∓1, r = T = 1) with 30% left-leaning
     agents M = (0.5, 20) and M = (20, 8) or (20, 20) for the others, q ∈ [2, 6], N = 10. Seeds
     14–21: random scalar dynamics and weights, l = 2, N ≤ 10. Seeds 22–25: n = 2 (every labeling
-    enumerated). Seeds 26–33: l = 3, N ≤ 8."""
+    enumerated). Seeds 26–33: l = 3, N ≤ 8. Seeds 34, 35: seeds 2 and 27 with every agent of one
+    type (the other type has no agents)."""
+    if seed >= 34:
+        game, X0, a = _instance(2 if seed == 34 else 27)
+        return game, X0, np.full_like(a, seed - 34)
     rng = np.random.default_rng(1000 + seed)
     steps = 10
     if seed < 14:
@@ -118,7 +122,7 @@ def _instance(seed):
 @pytest.fixture(scope="module")
 def instances():
     out = []
-    for seed in range(34):
+    for seed in range(36):
         game, X0, a = _instance(seed)
         eqs = game.fixed_points(Empirical(X0), agent_types=a, allow_empty=True)
         out.append((seed, game, X0, a, eqs, brute_force(game, X0, a)))
@@ -131,14 +135,16 @@ def test_exhaustive_search_returns_exactly_the_brute_force_equilibria(instances)
         assert eqs.complete is True and eqs.coverage is None, seed
         assert eqs.method.startswith("exhaustive lifted-partition enumeration"), seed
         _match(paths, eqs)
-        for e in eqs:   # the equilibria reproduce their choices, by exact counting
-            assert np.array_equal(e.choice(X0), e.choice(X0, agent_types=a))
+        for e in eqs:   # the reported counts are the agents' best responses to the path
+            ch = e.choice(X0, agent_types=a)
+            for th in range(game.n_types):
+                assert np.array_equal(np.bincount(ch[a == th], minlength=game.l), e.counts_by_type[th])
             assert e.residual <= 1e-10 * max(1.0, float(np.max(np.abs(e.mean_path))))
     counts = [len(eqs) for *_, eqs, _ in instances]
     assert sum(counts) >= 60
     binary = counts[:14]
     assert sum(3 <= c <= 7 for c in binary) >= 5, binary        # multiplicity in the binary set-up
-    assert any(c >= 2 for c in counts[26:]), counts[26:]         # and with three targets
+    assert any(c >= 2 for c in counts[26:34]), counts[26:34]    # and with three targets
 
 
 def test_the_multi_start_search_misses_some_and_says_it_is_not_complete(instances):
