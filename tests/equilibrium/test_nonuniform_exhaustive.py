@@ -93,7 +93,15 @@ def _instance(seed):
     agents M = (0.5, 20) and M = (20, 8) or (20, 20) for the others, q ∈ [2, 6], N = 10. Seeds
     14–21: random scalar dynamics and weights, l = 2, N ≤ 10. Seeds 22–25: n = 2 (every labeling
     enumerated). Seeds 26–33: l = 3, N ≤ 8. Seeds 34, 35: seeds 2 and 27 with every agent of one
-    type (the other type has no agents)."""
+    type (the other type has no agents). Seeds 36–65: close targets and spread-out states, where
+    the quadric basins are interior intervals: equilibria that no threshold split reproduces."""
+    if seed >= 36:
+        rng = np.random.default_rng(2000 + seed)
+        types = [AgentType(A=[[rng.normal(0.0, 0.5)]], B=[[1.0]], M=list(rng.uniform(0.2, 30.0, 2)))
+                 for _ in range(2)]
+        game = NonuniformGame(types, rng.uniform(-0.5, 0.5, (2, 1)), q=rng.uniform(1.0, 6.0),
+                              r=rng.uniform(0.3, 2.0), T=1.0, steps=10)
+        return game, rng.normal(0.0, rng.uniform(2.0, 3.0), (10, 1)), rng.integers(0, 2, 10)
     if seed >= 34:
         game, X0, a = _instance(2 if seed == 34 else 27)
         return game, X0, np.full_like(a, seed - 34)
@@ -122,7 +130,7 @@ def _instance(seed):
 @pytest.fixture(scope="module")
 def instances():
     out = []
-    for seed in range(36):
+    for seed in range(66):
         game, X0, a = _instance(seed)
         eqs = game.fixed_points(Empirical(X0), agent_types=a, allow_empty=True)
         out.append((seed, game, X0, a, eqs, brute_force(game, X0, a)))
@@ -145,6 +153,13 @@ def test_exhaustive_search_returns_exactly_the_brute_force_equilibria(instances)
     binary = counts[:14]
     assert sum(3 <= c <= 7 for c in binary) >= 5, binary        # multiplicity in the binary set-up
     assert any(c >= 2 for c in counts[26:34]), counts[26:34]    # and with three targets
+    interior = 0   # equilibria in which some type's target-1 set is not a threshold split of its sorted x
+    for _seed, _game, X0, a, eqs, _ in instances[36:]:
+        for e in eqs:
+            ch = e.choice(X0, agent_types=a)
+            runs = [np.sum(np.diff(ch[a == th][np.argsort(X0[a == th, 0])]) != 0) for th in range(2)]
+            interior += max(runs) >= 2
+    assert interior >= 3
 
 
 def test_the_multi_start_search_misses_some_and_says_it_is_not_complete(instances):
