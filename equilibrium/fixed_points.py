@@ -86,7 +86,11 @@ def fixed_points(game, population, *, tol: float = 1e-10, grid: int = 2049,
                   "(Theorem theorem:fixed1 (iii))" if isinstance(population, Empirical) else ""))
         if not allow_empty:
             raise NoFixedPointError(msg)
-    return Equilibria(eqs, method=method, message=msg, n_evaluations=n_eval)
+    # Empirical: every split of the lattice is checked (exhaustive); distributions: a scan or
+    # multi-start Broyden search, which certifies what it returns but not that nothing was missed.
+    complete = isinstance(population, Empirical)
+    msg += " (exhaustive: every fixed point)" if complete else " (not certified exhaustive)"
+    return Equilibria(eqs, method=method, message=msg, n_evaluations=n_eval, complete=complete)
 
 
 # ---------------------------------------------------------------------- Empirical (exact)

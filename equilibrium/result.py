@@ -136,11 +136,12 @@ class Equilibria(list):
         n_evaluations: number of split-map evaluations.
         method: the search method.
         complete: True when the search is exhaustive (the list holds every fixed point), False
-            when it is not (multi-start), None when the solver does not state it.
+            when it is not (a scan or multi-start search: every returned point is a fixed point,
+            but one may have been missed).
         coverage: :class:`Coverage` of a multi-start search, else None.
     """
 
-    def __init__(self, items, *, method: str, message: str, n_evaluations: int, complete: bool | None = None,
+    def __init__(self, items, *, method: str, message: str, n_evaluations: int, complete: bool,
                  coverage: Coverage | None = None):
         super().__init__(items)
         self.method = method

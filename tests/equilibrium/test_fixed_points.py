@@ -343,6 +343,16 @@ def test_result_reports_method_and_evaluations():
     assert all(e.method == eqs.method for e in eqs)
 
 
+def test_complete_flag_is_true_exactly_for_the_exhaustive_empirical_search():
+    p = preset("scalar_binary")
+    game, pop = p.game(), p.population()
+    gaussian = game.fixed_points(pop)
+    assert gaussian.complete is False and "not certified" in gaussian.message
+    X0 = pop.sample(30, np.random.default_rng(0))
+    empirical = game.fixed_points(Empirical(X0))
+    assert empirical.complete is True and "exhaustive" in empirical.message
+
+
 def test_population_dimension_mismatch():
     game = preset("paper_binary").game(steps=5)
     with pytest.raises(ValueError, match="dimension"):
