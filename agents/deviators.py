@@ -597,12 +597,13 @@ def evaluate_deviator(deviator: Deviator, n_episodes: int | None = None, eval_se
     E = int(n_episodes if n_episodes is not None else (prof.eval_episodes if prof else 100))
     env = deviator.task.make_env() if env is None else env
     finals = _run_episodes(lambda obs, _env: deviator.predict(obs), env, E, eval_seed)
-    extra = {"algo": deviator.algo, "n_agents": deviator.task.n_agents, "timesteps": deviator.timesteps,
+    extra = {"algo": deviator.algo, "method": deviator.method, "n_agents": deviator.task.n_agents,
+             "timesteps": deviator.timesteps,
              "wall_time": deviator.wall_time, "seed": deviator.seed, "profile": deviator.profile,
              "residual": deviator.task.residual, "observation": deviator.task.observation,
              "initial_states": deviator.task.initial_states, "target_options": deviator.task.target_options,
              **deviator.extra}
-    return _paired(finals, f"{deviator.algo} N={deviator.task.n_agents}", extra, eval_seed)
+    return _paired(finals, f"{deviator.method or deviator.algo} N={deviator.task.n_agents}", extra, eval_seed)
 
 
 def evaluate_policy_deviation(policy, task: DeviationTask, n_episodes: int = 100, eval_seed: int = 10**6,
