@@ -30,17 +30,21 @@ oracle :mod:`equilibrium.oracle` (``best_responses``).
   (:func:`equilibrium.interim_exploitability`, exact closed form). The interim gap is what a
   deviator that cannot observe the others can at most gain on average; the ex post gap also counts
   what it would gain from knowing the realized sample.
-* ``method = "exact"``: the oracle only. ``method`` in ``("ppo", "sac", "td3")``: an RL deviator
-  (``agents.deviators``, residual form on the equilibrium's feedback) and ``"ppo_options"``: PPO
-  choosing once per episode which target's equilibrium tracking law to follow
-  (``agents.target_options``) are trained with stable-baselines3 in the deviation env
-  (``envs.deviation``, the others playing the same MFG laws as above: ``known`` — fixed X0 and
-  the Empirical(X0) equilibrium, ``distribution`` — X0 resampled from P0 at every episode and the
-  Gaussian equilibrium) with the task's seed and the ``rl_profile`` budget, then evaluated on
-  paired episodes (the same initial states played by the learned policy, by the equilibrium law
-  and by the exact best response): ``rl_gain`` = mean of J^eq − J^RL (95 % t-interval over the
-  episodes), ``exact_gain`` = mean of J^eq − J^br = mean ε of the evaluated deviators on the same
-  initial states, ``recovery_share`` = rl_gain / exact_gain (delta-method interval).
+* ``method = "exact"``: the oracle only. Any other ``method`` is a name of the RL method registry
+  ``agents.methods`` (one name = one recipe: algorithm, task form, hyper-parameters; the default
+  deviator ``"ppo_hybrid"`` chooses a target at k = 1 and corrects that target's equilibrium law;
+  ``"ppo_options"``, ``"ppo_residual"``, ``"sac_hybrid"`` … are the others). It is trained with
+  stable-baselines3 in the deviation env (``envs.deviation``, the others playing the same MFG laws
+  as above: ``known`` — fixed X0 and the Empirical(X0) equilibrium, ``distribution`` — X0 resampled
+  from P0 at every episode and the Gaussian equilibrium) with the task's seed and the ``rl_profile``
+  budget, reporting its training progress under the sweep's bar (``experiments.progress``), then
+  evaluated on paired episodes (the same initial states played by the learned policy, by the
+  equilibrium law and by the exact best response): ``rl_gain`` = mean of J^eq − J^RL (95 %
+  t-interval over the episodes), ``exact_gain`` = mean of J^eq − J^br = mean ε of the evaluated
+  deviators on the same initial states, ``recovery_share`` = rl_gain / exact_gain (delta-method
+  interval), ``ceiling_gain`` = the mean gain of the one-step ceiling (equilibrium control at k = 0,
+  exact best response from k = 1 on; ``equilibrium.oracle.one_step_ceiling``) and ``ceiling_share``
+  = rl_gain / ceiling_gain (delta-method interval).
 
 Columns of ``results.csv`` (one row per task; every row has every column, empty when not
 applicable): the sweep's ``task_id, status, seed``, the task parameters ``method, n_agents,
