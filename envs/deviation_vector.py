@@ -81,7 +81,7 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from equilibrium.oracle import deviator_best_responses
+from equilibrium.oracle import deviator_best_responses, deviator_ceiling
 from equilibrium.oracle.sweep import _closed_loop_affine
 
 from .collective_choice.core import CollectiveChoiceCore
@@ -267,6 +267,8 @@ class DeviationVectorEnv(VectorEnv):
             z0 = (X[0].sum(axis=0) - X0d) / (N - 1)
             eq_cost = costs[d]
             br = None if res is None else (res.best_response_cost[d], res.best_response_target[d], res.eps[d])
+            fc = single._fixed_ceiling
+            ceiling = None if fc is None else (fc.ceiling_cost[d], fc.ceiling_gain[d])
             types_all = None
         else:
             X0 = self._X0
@@ -296,7 +298,13 @@ class DeviationVectorEnv(VectorEnv):
                     others_sum[:, b] = Xb.sum(axis=1) - Xb[:, d[b]]
                     Xd[:, b], Ud[:, b] = Xb[:, d[b]], Ub[:, d[b]]
             z0 = (X0.sum(axis=1) - X0d) / (N - 1)
-            if self.oracle:
+            ceiling = None
+            if self.oracle and not self.nonuniform:  # one sweep: the exact best responses and the ceiling
+                c = deviator_ceiling(game, Xd, Ud, others_sum, N)
+                r = c.exploitability
+                eq_cost, br = r.equilibrium_cost, (r.best_response_cost, r.best_response_target, r.eps)
+                ceiling = (c.ceiling_cost, c.ceiling_gain)
+            elif self.oracle:
                 r = deviator_best_responses(game, Xd, Ud, others_sum, N, **tkw)
                 eq_cost, br = r.equilibrium_cost, (r.best_response_cost, r.best_response_target, r.eps)
             else:  # J_d of the joint trajectory against its own episode's mean (Game.cost)
@@ -312,7 +320,7 @@ class DeviationVectorEnv(VectorEnv):
             eq_target = eq.choice(X0d)
         self._ep = {"deviator": d, "others_sum": others_sum, "z0": z0, "equilibrium_target": eq_target,
                     "equilibrium_cost": np.asarray(eq_cost, dtype=np.float64), "types_d": types_d, "Ud": Ud,
-                    "Xd": Xd, "types": types_all, "br": br, "br_controls": None}
+                    "Xd": Xd, "types": types_all, "br": br, "br_controls": None, "ceiling": ceiling}
         self._render_episode = None
         self._k = 0
         self._x = X0d.copy()
@@ -394,6 +402,9 @@ class DeviationVectorEnv(VectorEnv):
         if ep["br"] is not None:
             info["best_response_cost"] = np.array(bc, dtype=float)
             info["exact_gain"] = np.array(eps, dtype=float)
+        if ep["ceiling"] is not None:  # the one-step ceiling (uniform game, oracle on)
+            info["ceiling_cost"] = np.array(ep["ceiling"][0], dtype=float)
+            info["ceiling_gain"] = np.array(ep["ceiling"][1], dtype=float)
         if self.nonuniform:
             info["deviator_type"] = ep["types_d"].astype(int)
         if final:

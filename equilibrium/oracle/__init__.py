@@ -81,7 +81,7 @@ Scope and exactness
   of the closed form.
 """
 
-from .ceiling import CeilingResult, one_step_ceiling
+from .ceiling import CeilingResult, deviator_ceiling, one_step_ceiling
 from .episodes import deviator_best_responses
 from .gains import DeviationGains, deviation_gains
 from .interim import interim_exploitability
@@ -97,6 +97,7 @@ __all__ = [
     "best_responses",
     "deviation_gains",
     "deviator_best_responses",
+    "deviator_ceiling",
     "exploitability",
     "interim_exploitability",
     "interim_monte_carlo",

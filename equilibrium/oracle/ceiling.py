@@ -41,11 +41,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..nonuniform import NonuniformGame
-from ._checks import _check_agents, _check_dynamics
+from ._checks import _check_agents, _check_dynamics, _check_n_agents
 from .gains import deviation_gains
 from .sweep import ExploitabilityResult, _finish, _others_mean, _sweep
 
-__all__ = ["CeilingResult", "one_step_ceiling"]
+__all__ = ["CeilingResult", "deviator_ceiling", "one_step_ceiling"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -100,11 +100,50 @@ def one_step_ceiling(game, *, trajectories, agents=None, commit_steps: int = 1) 
     V, reg, jT, hist = _sweep(game, dg, Xc, Uc, _others_mean(Xc, xbar, N), keep_c=True)
     eps, best, target = _finish(V, reg, jT)
     eq_cost = game.cost(Xc, Uc, mean=xbar)
-    # Σ_{k<k0} ½|L'ᵀ_k (u_k − μ^j_k)|² for every target j: (A, l)
+    res = ExploitabilityResult(
+        agents=idx, eps=eps, equilibrium_cost=eq_cost, best_response_cost=best, best_response_target=target,
+        target_costs=V, n_agents=N, q_effective=dg.q_effective, setting="realized",
+        message=f"exact best responses and the {k0}-step ceiling of {idx.size} of N = {N} agents")
+    return _ceiling(dg, Xc, Uc, res, hist, k0)
+
+
+def deviator_ceiling(game, X, U, others_sum, n_agents: int, *, commit_steps: int = 1) -> CeilingResult:
+    """:func:`one_step_ceiling` of C deviators of C independent episodes (the batched form, as
+    :func:`~equilibrium.oracle.deviator_best_responses`: deviator c plays X[:, c], U[:, c] and its N − 1
+    others sum to ``others_sum[:, c]``, (K+1, C, n)); uniform games only."""
+    if isinstance(game, NonuniformGame):
+        raise TypeError("deviator_ceiling supports a uniform Game only, got a NonuniformGame")
+    K = game.steps
+    if isinstance(commit_steps, bool) or not isinstance(commit_steps, int | np.integer) \
+            or not 0 <= commit_steps <= K:
+        raise ValueError(f"commit_steps must be an integer in [0, {K}], got {commit_steps!r}")
+    N = _check_n_agents(n_agents)
+    if N < 2:
+        raise ValueError(f"n_agents must be >= 2 (a deviator and its others), got {N}")
+    X, U = game._check_trajectory(X, U)
+    others_sum = np.asarray(others_sum, dtype=np.float64)
+    if others_sum.shape != X.shape:
+        raise ValueError(f"others_sum must have the shape of X {X.shape}, got {others_sum.shape}")
+    C = X.shape[1]
+    z = others_sum / (N - 1)
+    dg = deviation_gains(game, N)
+    V, reg, jT, hist = _sweep(game, dg, X, U, lambda k: z[k], keep_c=True)
+    eps, best, target = _finish(V, reg, jT)
+    res = ExploitabilityResult(
+        agents=np.arange(C), eps=eps, equilibrium_cost=game.cost(X, U, mean=(others_sum + X) / N),
+        best_response_cost=best, best_response_target=target, target_costs=V, n_agents=N,
+        q_effective=dg.q_effective, setting="realized",
+        message=f"exact best responses and the {int(commit_steps)}-step ceiling of {C} deviators")
+    return _ceiling(dg, X, U, res, hist, int(commit_steps))
+
+
+def _ceiling(dg, X, U, res: ExploitabilityResult, hist: np.ndarray, k0: int) -> CeilingResult:
+    """The ceiling from the sweep's target costs V and c history (module docstring)."""
+    V, best, eps = res.target_costs, res.best_response_cost, res.eps
     g = dg.gains
     extra = np.zeros_like(V)
     for k in range(k0):  # loop over the committed steps (k0 = 1 by default)
-        du = Uc[k] + Xc[k] @ g.K[k].T + hist[k + 1] @ g.SinvBT[k].T     # (A, m), target part below
+        du = U[k] + X[k] @ g.K[k].T + hist[k + 1] @ g.SinvBT[k].T       # (A, m), target part below
         du = du[:, None, :] + dg.bS[k][None, :, :]                        # (A, l, m)
         y = du @ dg.S_chol[k]
         extra += 0.5 * np.einsum("cja,cja->cj", y, y)
@@ -113,9 +152,5 @@ def one_step_ceiling(game, *, trajectories, agents=None, commit_steps: int = 1) 
     rows = np.arange(V.shape[0])
     above_best = np.min((V - best[:, None]) + extra, axis=1)  # min_j J^j − min_j V^j ≥ 0
     gain = np.clip(eps - above_best, 0.0, eps)
-    res = ExploitabilityResult(
-        agents=idx, eps=eps, equilibrium_cost=eq_cost, best_response_cost=best, best_response_target=target,
-        target_costs=V, n_agents=N, q_effective=dg.q_effective, setting="realized",
-        message=f"exact best responses and the {k0}-step ceiling of {idx.size} of N = {N} agents")
     return CeilingResult(exploitability=res, commit_steps=k0, ceiling_cost=costs[rows, ctarget],
                          ceiling_gain=gain, ceiling_target=ctarget, ceiling_target_costs=costs)

@@ -98,8 +98,8 @@ def assert_same_episodes(kw, B, seed=11, episodes=1, policy="equilibrium"):
                     elif key == "recovery":
                         continue  # a ratio of two rounding-level numbers when the equilibrium is replayed
                     else:
-                        tol = RTOL * scale if key in ("gain", "exact_gain", "social_cost", "control_cost",
-                                                      "terminal_cost") else RTOL * abs(val)
+                        tol = RTOL * scale if key in ("gain", "exact_gain", "ceiling_gain", "social_cost",
+                                                      "control_cost", "terminal_cost") else RTOL * abs(val)
                         assert abs(got[key][b] - val) <= tol, (key, got[key][b], val)
     return venv
 

@@ -151,3 +151,26 @@ def test_validation():
         one_step_ceiling(game, trajectories=X)
     with pytest.raises(TypeError, match="uniform"):
         one_step_ceiling(NonuniformGame.__new__(NonuniformGame), trajectories=(X, U))
+
+
+def test_batched_deviator_ceiling_equals_the_single_episode_one():
+    """deviator_ceiling (C episodes, others as sums) = one_step_ceiling of each episode's deviator."""
+    from equilibrium.oracle import deviator_ceiling
+
+    rng = np.random.default_rng(4)
+    game = _random_game(rng, 2, 1, 3, steps=7)
+    N, C = 4, 5
+    Xd, Ud, S, ref = [], [], [], []
+    for _ in range(C):
+        X, U = _equilibrium_paths(game, N, rng)
+        d = int(rng.integers(N))
+        Xd.append(X[:, d])
+        Ud.append(U[:, d])
+        S.append(X.sum(axis=1) - X[:, d])
+        ref.append(one_step_ceiling(game, trajectories=(X, U), agents=[d]))
+    got = deviator_ceiling(game, np.stack(Xd, 1), np.stack(Ud, 1), np.stack(S, 1), N)
+    for c, r in enumerate(ref):
+        scale = abs(r.exploitability.equilibrium_cost[0])
+        assert got.ceiling_cost[c] == pytest.approx(r.ceiling_cost[0], rel=1e-12)
+        assert abs(got.ceiling_gain[c] - r.ceiling_gain[0]) <= 1e-10 * scale
+        assert got.ceiling_target[c] == r.ceiling_target[0]
