@@ -10,6 +10,10 @@ run at roughly 7e2–9e2 steps/s. The profiles below use these affordable settin
   target options 1e4 decisions ≈ 3 min: each decision is a whole K-step episode, ≈ 19 ms at K = 100;
   measured one training at a time; with three trainings sharing the 2 cores of a slower machine the
   same runs took 20, 23 and 5 min, docs/rl_table.md);
+* ``quick`` ``ppo_hybrid`` (the default deviator, :mod:`agents.hybrid_train`): 4·10⁴ decisions (one
+  per episode, 64 episodes per batch of the vectorized env, = 4·10⁶ env steps) in 70–90 s with two
+  trainings sharing the 2 cores; ``sac_hybrid`` / ``td3_hybrid``: 2·10⁴ decisions, 16 episodes per batch,
+  4 gradient steps per batch (``train_freq=1, gradient_steps=4``);
 * ``full``: tens of minutes per deviator (PPO 5e6 steps, SAC / TD3 4e5 steps, target options 2e5 decisions);
 * ``test``: seconds, for the test-suite only (nothing is expected to be learned).
 
