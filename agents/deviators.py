@@ -118,9 +118,9 @@ class ResidualAction(gym.ActionWrapper):
         if self.base == "closed_loop":
             k = min(env.k, env.game.steps - 1)
             x = env.state[None]
-            mfg = self._mfg
-            j = np.argmin(mfg.values(k, x), axis=1)
-            return (-x @ mfg.gains[k].T - mfg.feedforward[k, j])[0] / env.action_scale
+            theta = np.array([env.deviator_type])
+            j = int(np.argmin(self._mfg.values(k, x, agent_types=theta), axis=1)[0])
+            return self._mfg.target_controls(k, x, agent_types=theta)[0, j] / env.action_scale
         return self._nominal[min(env.k, len(self._nominal) - 1)]
 
     def action(self, action):
@@ -156,7 +156,7 @@ class EquilibriumFeatures(gym.ObservationWrapper):
         base = self.env.unwrapped
         k = min(base.k, base.game.steps - 1)
         x = base.state
-        u = -(x @ self._mfg.gains[k].T)[None, :] - self._mfg.feedforward[k]  # (l, m)
+        u = self._mfg.target_controls(k, x[None], agent_types=np.array([base.deviator_type]))[0]  # (l, m)
         return (u / base.action_scale).ravel()
 
     def observation(self, observation):
@@ -187,7 +187,7 @@ class PotentialShaping(gym.Wrapper):
         env = self.env.unwrapped
         if env.k >= env.game.steps:
             return 0.0
-        return -float(np.min(self._mfg.values(env.k, env.state[None])))
+        return -float(np.min(self._mfg.values(env.k, env.state[None], agent_types=np.array([env.deviator_type]))))
 
     def reset(self, **kwargs):
         out = self.env.reset(**kwargs)
@@ -359,12 +359,14 @@ class Deviator:
     profile: str
     extra: dict = field(default_factory=dict)
 
-    def predict(self, obs, deterministic: bool = True) -> np.ndarray:
+    def predict(self, obs, state=None, episode_start=None, deterministic: bool = True) -> tuple[np.ndarray, None]:
+        """stable-baselines3's signature: obs (d,) or (N, d) → (action, None), observations normalized
+        with the training statistics."""
         obs = np.asarray(obs, dtype=np.float32)
         single = obs.ndim == 1
         a, _ = self.model.predict(_sb3.normalize_obs(self.vecnorm, obs[None] if single else obs),
                                   deterministic=deterministic)
-        return a[0] if single else a
+        return (a[0] if single else a), None
 
     def save(self, path) -> Path:
         """Write ``model.zip``, ``vecnormalize.pkl`` and ``meta.json`` into the directory ``path``."""
@@ -481,7 +483,7 @@ def evaluate_deviator(deviator: Deviator, n_episodes: int | None = None, eval_se
     prof = get_profile(deviator.profile) if deviator.profile in ("test", "quick", "full") else None
     E = int(n_episodes if n_episodes is not None else (prof.eval_episodes if prof else 100))
     env = deviator.task.make_env() if env is None else env
-    finals = _run_episodes(lambda obs, _env: deviator.predict(obs), env, E, eval_seed)
+    finals = _run_episodes(lambda obs, _env: deviator.predict(obs)[0], env, E, eval_seed)
     extra = {"algo": deviator.algo, "n_agents": deviator.task.n_agents, "timesteps": deviator.timesteps,
              "wall_time": deviator.wall_time, "seed": deviator.seed, "profile": deviator.profile,
              "residual": deviator.task.residual, "observation": deviator.task.observation,

@@ -12,7 +12,8 @@ adapter around it:
   :class:`ObservationLayout`, passed through :meth:`control` and split back;
 * ``policy.predict(obs)`` — stable-baselines3's signature (``(action, state)``), for one
   observation (d,) or a batch (N, d), e.g. the single-agent deviation env;
-* ``policy.rollout(game, X0)`` → ``X (K+1, N, n), U (K, N, m)``: every agent plays the policy in
+* ``policy.rollout(X0, *, game=None, agent_types=None)`` → ``X (K+1, N, n), U (K, N, m)`` (the
+  signature of ``Equilibrium.rollout``): every agent plays the policy in
   the exact discrete game (``Game.step``), so the ε oracle can score the joint behaviour of any
   policy (:func:`equilibrium.exploitability` in trajectories mode).
 
@@ -38,7 +39,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from equilibrium import Game, NonuniformGame
-from equilibrium.nonuniform import NonuniformEquilibrium
 
 __all__ = [
     "LinearFeedbackPolicy",
@@ -182,8 +182,7 @@ class ObservationLayout:
 
 def _one_hot_types(game) -> int:
     """Number of one-hot type entries ``collective_choice_v0`` appends for ``game`` (T > 1 types)."""
-    n_types = int(getattr(game, "n_types", 1)) if isinstance(game, NonuniformGame) else 1
-    return n_types if n_types > 1 else 0
+    return game.n_types if game.n_types > 1 else 0
 
 
 # ---------------------------------------------------------------------------------------------
@@ -216,8 +215,13 @@ class Policy(ABC):
 
     # -------------------------------------------------------------- core
     @abstractmethod
-    def control(self, k, X: np.ndarray) -> np.ndarray:
-        """(N, m) physical controls of a batch at step ``k`` (int or (N,) ints), states X (N, n)."""
+    def control(self, k, X: np.ndarray, *, agent_types=None) -> np.ndarray:
+        """(N, m) physical controls of a batch at step ``k`` (int or (N,) ints), states X (N, n);
+        ``agent_types`` (N,) the rows' types (policies that do not depend on the type ignore it)."""
+
+    def types(self, N: int, agent_types=None) -> np.ndarray:
+        """(N,) the type indices of a batch of N rows (default: ``agent_types``, all 0 in a one-type game)."""
+        return self.game.check_agent_types(agent_types, N)
 
     def reset(self) -> None:
         """Forget per-episode memory (chosen targets, random streams keep their state)."""
@@ -227,7 +231,7 @@ class Policy(ABC):
     def act(self, obs) -> np.ndarray:
         """Batch of observations (N, d) → (N, m) physical controls (clipped to the action box)."""
         k, X, _ = self.layout.decode(obs)
-        U = self.control(_uniform(k), X)
+        U = self.control(_uniform(k), X, agent_types=self.layout.decode_types(obs))
         return self._clip(U)
 
     def __call__(self, observations: Mapping) -> dict:
@@ -250,24 +254,29 @@ class Policy(ABC):
         U = self.act(obs[None] if single else obs)
         return (U[0] if single else U), None
 
-    def rollout(self, game: Game | None = None, X0=None) -> tuple[np.ndarray, np.ndarray]:
-        """Every agent plays this policy from X0 (N, n) in the exact discrete game.
+    def rollout(self, X0, *, game=None, agent_types=None) -> tuple[np.ndarray, np.ndarray]:
+        """Every agent plays this policy from X0 (N, n) in the exact discrete game (``game.step``), the
+        signature of :meth:`Equilibrium.rollout` (``game``: default the policy's; ``agent_types``: (N,)
+        the agents' types, default :meth:`types`).
 
         Returns:
             X: (K+1, N, n) states, U: (K, N, m) controls (after clipping to the action box, if any).
         """
         game = self.game if game is None else game
+        if not isinstance(game, Game | NonuniformGame):
+            raise TypeError(f"rollout game must be an equilibrium.Game or NonuniformGame, got {type(game).__name__}")
         if game.steps != self.game.steps or game.n != self.game.n or game.m != self.game.m:
             raise ValueError("rollout game must have the policy game's steps, n and m")
         X0 = game._check_states(X0)
+        a = game.check_agent_types(self.types(X0.shape[0], agent_types), X0.shape[0])
         self.reset()
         K, N = game.steps, X0.shape[0]
         X = np.empty((K + 1, N, game.n))
         U = np.empty((K, N, game.m))
         X[0] = X0
         for k in range(K):
-            U[k] = self._clip(self.control(k, X[k]))
-            X[k + 1] = game.step(X[k], U[k])
+            U[k] = self._clip(self.control(k, X[k], agent_types=a))
+            X[k + 1] = game.step(X[k], U[k], agent_types=a)
         return X, U
 
     # -------------------------------------------------------------- helpers
@@ -376,7 +385,7 @@ class LinearFeedbackPolicy(Policy):
             self._choice[unknown] = np.argmin(self.values(kk, X[unknown]), axis=1)
         return self._choice
 
-    def control(self, k, X) -> np.ndarray:
+    def control(self, k, X, *, agent_types=None) -> np.ndarray:
         X = np.asarray(X, dtype=float)
         j = self.choice(k, X)
         k = _steps(k, X.shape[0], self.game.steps)
@@ -387,54 +396,44 @@ class LinearFeedbackPolicy(Policy):
         return -np.einsum("nmi,ni->nm", self.gains[kc], X) - self.feedforward[kc, j]
 
 
-class MFGPolicy(LinearFeedbackPolicy):
-    """The mean-field equilibrium policy of an :class:`~equilibrium.Equilibrium`.
+class MFGPolicy(Policy):
+    """The mean-field equilibrium policy of an :class:`~equilibrium.Equilibrium` (uniform or nonuniform).
 
-    Each agent picks at k = 0 the target of its basin, j = argmin_j s_j(x_0; x̄_0, λ) (eq:da,
-    :meth:`Equilibrium.choice`: ties to the lowest index, Assumption ``assum-rule``), then applies
-    u_k = −K_k x_k − k_k^j (eq:ctr), the optimal tracking control of the anticipated mean path
-    x̂ = y_λ. Identical, operation for operation, to :meth:`Equilibrium.rollout`.
+    Each agent i of type θ_i picks at k = 0 the target of its basin, j = argmin_j V_j^{θ_i}(x_0)
+    (eq:da / eq:daeinit, ``eq.choice``: ties to the lowest index, Assumption ``assum-rule``), then
+    applies u_k = −K_{j,k}^θ x_k − f_{j,k}^θ (eq:ctr / eq:ctrinit), the optimal tracking control of the
+    anticipated mean path x̂. For a single step k shared by the batch the control is
+    ``eq.control(k, X, choice=j, agent_types=θ)``: identical, operation for operation, to
+    :meth:`Equilibrium.rollout`. A uniform equilibrium is the one-type case (:mod:`equilibrium.protocol`).
 
-    Nonuniform equilibria (section 5, :class:`~equilibrium.nonuniform.NonuniformEquilibrium`): agent i
-    of type θ_i picks j = argmin_j V_j^{θ_i}(x_0) (eq:daeinit, ``eq.choice(X0, agent_types)``) and
-    applies u_k = −K_{j,k}^θ x_k − f_{j,k}^θ (eq:ctrinit, ``eq.control(k, X, choice, agent_types)``).
     The types of a batch come, in this order, from the type one-hot of the observations (when the
     layout has one: the env appends it for T > 1 types), from ``agent_types`` given here ((N,) ints,
     the rows of :meth:`rollout` and of the PettingZoo dict), from the equilibrium's own
     ``agent_types`` (Empirical populations, when the batch has the population's size), or are all 0 in
     a single-type game. The mid-episode fallback uses V_{j,k}^θ(x) = ½xᵀΓ_{j,k}^θx + β_{j,k}^θᵀx + δ_{j,k}^θ.
+
+    Attributes (type axis first, ``eq.typed_tracking``): ``gains`` (T, K, l, m, n), ``feedforward``
+    (T, K, l, m), ``Gamma`` (T, K+1, l, n, n), ``beta`` (T, K+1, l, n), ``delta`` (T, K+1, l).
     """
 
-    def __init__(self, eq, agent_types=None, **kw):
-        game = eq.game
-        tr = eq.tracking
-        self.nonuniform = isinstance(eq, NonuniformEquilibrium)
-        if not self.nonuniform:
-            if agent_types is not None:
-                raise ValueError("agent_types needs a NonuniformEquilibrium (section 5); the equilibrium is a "
-                                 f"uniform {type(eq).__name__}")
-            super().__init__(game, game.gains.K, tr.feedforward, game.gains.Gamma, tr.beta, tr.delta,
-                             chooser=eq.choice, **kw)
-            self.equilibrium = eq
-            self.agent_types = None
-            return
-        Policy.__init__(self, game, **kw)
+    def __init__(self, eq, *, agent_types=None, **kw):
+        super().__init__(eq.game, **kw)
         self.equilibrium = eq
         if agent_types is not None:
             agent_types = np.asarray(agent_types)
-            agent_types = game.check_agent_types(agent_types, agent_types.shape[0] if agent_types.ndim else -1)
+            agent_types = eq.game.check_agent_types(agent_types, agent_types.shape[0] if agent_types.ndim else -1)
         self.agent_types = agent_types
-        # per-type arrays (type axis first), see NonuniformTracking
+        tr = eq.typed_tracking
         self.gains, self.feedforward = tr.gain, tr.feedforward
         self.Gamma, self.beta, self.delta = tr.Gamma, tr.beta, tr.delta
-        self._chooser = None
+        self._choice: np.ndarray | None = None
+
+    def reset(self) -> None:
+        super().reset()
         self._choice = None
 
-    # ------------------------------------------------------------------ nonuniform path
     def types(self, N: int, agent_types=None) -> np.ndarray:
         """(N,) type indices of a batch of N rows (see the class docstring for the order of sources)."""
-        if not self.nonuniform:
-            raise ValueError("types() needs a nonuniform equilibrium")
         if agent_types is None:
             agent_types = self.agent_types
         if agent_types is None:
@@ -443,20 +442,23 @@ class MFGPolicy(LinearFeedbackPolicy):
                 agent_types = eq_types
         return self.game.check_agent_types(agent_types, N)
 
-    def values(self, k, X: np.ndarray, agent_types=None) -> np.ndarray:
-        """(N, l) cost-to-go; nonuniform: V_{j,k}^{θ_i}(x_i) = ½xᵀΓ_{j,k}^θx + β_{j,k}^θᵀx + δ_{j,k}^θ."""
-        if not self.nonuniform:
-            return super().values(k, X)
+    def values(self, k, X: np.ndarray, *, agent_types=None) -> np.ndarray:
+        """(N, l) cost-to-go V_{j,k}^{θ_i}(x_i) = ½xᵀΓ_{j,k}^θx + β_{j,k}^θᵀx + δ_{j,k}^θ (per-row k allowed)."""
         X = np.asarray(X, dtype=float)
         a = self.types(X.shape[0], agent_types)
         k = _steps(k, X.shape[0], self.game.steps)
         G, b, d = self.Gamma[a, k], self.beta[a, k], self.delta[a, k]   # (N, l, n, n), (N, l, n), (N, l)
         return 0.5 * np.einsum("ni,njik,nk->nj", X, G, X) + np.einsum("nji,ni->nj", b, X) + d
 
-    def choice(self, k, X: np.ndarray, agent_types=None) -> np.ndarray:
-        """(N,) remembered targets; rows at k = 0 choose ``eq.choice(X0, types)``, unknown rows argmin V_k."""
-        if not self.nonuniform:
-            return super().choice(k, X)
+    def target_controls(self, k, X: np.ndarray, *, agent_types=None) -> np.ndarray:
+        """(N, l, m) the tracking control towards every target, −K_{j,k}^θ x − f_{j,k}^θ (k < K)."""
+        X = np.asarray(X, dtype=float)
+        a = self.types(X.shape[0], agent_types)
+        k = np.minimum(_steps(k, X.shape[0], self.game.steps), self.game.steps - 1)
+        return -np.einsum("njmi,ni->njm", self.gains[a, k], X) - self.feedforward[a, k]
+
+    def choice(self, k, X: np.ndarray, *, agent_types=None) -> np.ndarray:
+        """(N,) remembered targets; rows at k = 0 choose ``eq.choice(X0)``, unknown rows argmin V_k."""
         X = np.asarray(X, dtype=float)
         N = X.shape[0]
         a = self.types(N, agent_types)
@@ -465,54 +467,22 @@ class MFGPolicy(LinearFeedbackPolicy):
             self._choice = np.full(N, -1, dtype=np.int64)
         start = np.broadcast_to(np.asarray(k) == 0, (N,))
         if np.any(start):
-            self._choice[start] = self.equilibrium.choice(X[start], a[start])
+            self._choice[start] = self.equilibrium.choice(X[start], agent_types=a[start])
         unknown = self._choice < 0
         if np.any(unknown):
             kk = k if np.ndim(k) == 0 else k[unknown]
-            self._choice[unknown] = np.argmin(self.values(kk, X[unknown], a[unknown]), axis=1)
+            self._choice[unknown] = np.argmin(self.values(kk, X[unknown], agent_types=a[unknown]), axis=1)
         return self._choice
 
-    def control(self, k, X, agent_types=None) -> np.ndarray:
-        if not self.nonuniform:
-            return super().control(k, X)
+    def control(self, k, X, *, agent_types=None) -> np.ndarray:
         X = np.asarray(X, dtype=float)
         a = self.types(X.shape[0], agent_types)
-        j = self.choice(k, X, a)
+        j = self.choice(k, X, agent_types=a)
         k = _steps(k, X.shape[0], self.game.steps)
         if np.ndim(k) == 0:
-            return self.equilibrium.control(min(k, self.game.steps - 1), X, j, a)
+            return self.equilibrium.control(min(k, self.game.steps - 1), X, choice=j, agent_types=a)
         kc = np.minimum(k, self.game.steps - 1)
         return -np.einsum("nmi,ni->nm", self.gains[a, kc, j], X) - self.feedforward[a, kc, j]
-
-    def act(self, obs) -> np.ndarray:
-        if not self.nonuniform:
-            return super().act(obs)
-        k, X, _ = self.layout.decode(obs)
-        U = self.control(_uniform(k), X, self.layout.decode_types(obs))
-        return self._clip(U)
-
-    def rollout(self, game=None, X0=None, agent_types=None) -> tuple[np.ndarray, np.ndarray]:
-        """As :meth:`Policy.rollout`; nonuniform: agent i has type ``agent_types[i]`` (default: :meth:`types`)
-        and moves by x_{k+1} = Ad_θ x + Bd_θ u (``NonuniformGame.step``)."""
-        if not self.nonuniform:
-            return super().rollout(game, X0)
-        game = self.game if game is None else game
-        if not isinstance(game, NonuniformGame):
-            raise TypeError(f"rollout game must be a NonuniformGame, got {type(game).__name__}")
-        if game.steps != self.game.steps or game.n != self.game.n or game.m != self.game.m:
-            raise ValueError("rollout game must have the policy game's steps, n and m")
-        X0 = game._check_states(X0)
-        a = self.types(X0.shape[0], agent_types)
-        game.check_agent_types(a, X0.shape[0])
-        self.reset()
-        K, N = game.steps, X0.shape[0]
-        X = np.empty((K + 1, N, game.n))
-        U = np.empty((K, N, game.m))
-        X[0] = X0
-        for k in range(K):
-            U[k] = self._clip(self.control(k, X[k], a))
-            X[k + 1] = game.step(X[k], U[k], a)
-        return X, U
 
 
 def no_social_game(game: Game) -> Game:
@@ -560,7 +530,7 @@ class MajorityPolicy(Policy):
         nearest = np.argmin(self.game.terminal_distance2(X), axis=1)
         return int(np.argmax(np.bincount(nearest, minlength=self.game.l)))
 
-    def control(self, k, X) -> np.ndarray:
+    def control(self, k, X, *, agent_types=None) -> np.ndarray:
         X = np.asarray(X, dtype=float)
         if np.ndim(k) != 0:
             raise ValueError("MajorityPolicy needs one population at one step: k must be an int")
@@ -588,7 +558,7 @@ class RandomPolicy(Policy):
     def seed(self, seed: int | None = None) -> None:
         self.rng = np.random.default_rng(seed)
 
-    def control(self, k, X) -> np.ndarray:
+    def control(self, k, X, *, agent_types=None) -> np.ndarray:
         N = np.asarray(X).shape[0]
         return self.rng.uniform(self.low, self.high, size=(N, self.game.m))
 

@@ -266,7 +266,7 @@ class SharedPolicy(Policy):
                                   deterministic=True)
         return self.bound * np.clip(np.asarray(a, dtype=np.float64), -1.0, 1.0)
 
-    def control(self, k, X) -> np.ndarray:
+    def control(self, k, X, *, agent_types=None) -> np.ndarray:
         X = np.asarray(X, dtype=np.float64)
         return self.act(self.layout.encode(k, X, dtype=np.float32))
 

@@ -112,7 +112,8 @@ CollectiveChoiceDeviationEnv(n_agents=None, *, game=None, preset=None, populatio
 * ``deviator``: index in 0 … N−1, or None for a fresh uniform draw every episode.
 * ``equilibrium``: an ``Equilibrium`` of ``game`` whose laws the others play; else
   ``selection`` indexes the fixed points sorted by social cost (0: the lowest social cost).
-* ``others``: optional object with ``rollout(game, X0) -> (X, U)`` (e.g. an ``agents.Policy``) played
+* ``others``: optional object with ``rollout(X0, *, agent_types=None) -> (X, U)`` (an ``agents.Policy``, or
+  another ``Equilibrium`` of the game: the protocol of :mod:`equilibrium.protocol`) played
   by the others instead of the equilibrium; ``equilibrium_cost`` is then the deviator's cost had it
   played that policy too. The others' trajectories are precomputed: for policies that react to x̄
   (which contains the deviator) this ignores their O(1/N) reaction, and the oracle's values are
@@ -145,7 +146,7 @@ learner for one type); ``info["deviator_type"]``, ``env.deviator_type`` and ``en
 report them. The default ``action_scale`` is 1.5 times the largest equilibrium control of every type
 and target over the population's initial states (probability 1 − 10⁻⁹ for Gaussians, exact for
 Empirical) *along this equilibrium* (its path is fixed), not over every split as in the uniform
-case. ``others`` must then have ``rollout(game, X0, agent_types=...)``.
+case.
 
 ## Version History
 
@@ -159,15 +160,12 @@ from typing import ClassVar
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
-from scipy.stats import chi2
 
-from equilibrium import Empirical, Equilibrium, Game, Gaussian, GaussianMixture, NonuniformGame, best_responses
-from equilibrium.presets import DEFAULT_PRESET
-from equilibrium.presets import preset as get_preset
-from equilibrium.presets_nonuniform import NONUNIFORM_PRESETS, nonuniform_preset
+from equilibrium import Empirical, Equilibrium, Game, NonuniformGame, best_responses
 
-from .collective_choice.bounds import P_OUTSIDE, equilibrium_control_bound
+from .collective_choice.bounds import control_bound
 from .collective_choice.core import CollectiveChoiceCore, TypeTable
+from .collective_choice.setup import agent_types_for, resolve_setup, select, solve_equilibria
 
 __all__ = ["ENV_ID", "MODES", "CollectiveChoiceDeviationEnv"]
 
@@ -194,87 +192,41 @@ class CollectiveChoiceDeviationEnv(gym.Env):
         if render_mode is not None:
             raise ValueError(f"render_mode must be None (this env does not render), got {render_mode!r}")
         self.render_mode = None
-        # ------------------------------------------------------------ game and population
-        if game is not None and preset is not None:
-            raise ValueError(f"give either game or preset, not both (got game={game!r}, preset={preset!r})")
-        if equilibrium is not None and not isinstance(equilibrium, Equilibrium):
-            raise TypeError(f"equilibrium must be an equilibrium.Equilibrium, got {type(equilibrium).__name__}")
-        pre = None
-        if game is None:
-            if equilibrium is not None and preset is None:
-                game = equilibrium.game
-            else:
-                name = DEFAULT_PRESET if preset is None else preset
-                pre = nonuniform_preset(name) if name in NONUNIFORM_PRESETS else get_preset(name)
-                game = pre.game()
-        if not isinstance(game, Game | NonuniformGame):
-            raise TypeError(f"game must be an equilibrium.Game or NonuniformGame, got {type(game).__name__}")
-        nonuniform = isinstance(game, NonuniformGame)
-        if not nonuniform and (agent_types is not None or deviator_type is not None):
-            raise ValueError("agent_types and deviator_type are only for a NonuniformGame (section 5); got "
-                             f"agent_types={agent_types!r}, deviator_type={deviator_type!r}")
-        if population is None:
-            if equilibrium is not None:
-                population = equilibrium.population
-            elif pre is not None:
-                population = pre.population()
-            else:
-                raise ValueError("population is required with a custom game")
-        if not isinstance(population, Empirical | Gaussian | GaussianMixture):
-            raise TypeError("population must be Empirical, Gaussian or GaussianMixture, got "
-                            f"{type(population).__name__}")
-        if population.n != game.n:
-            raise ValueError(f"population has state dimension {population.n}, the game has n = {game.n}")
-        if initial_states is None:
-            initial_states = "fixed" if isinstance(population, Empirical) or X0 is not None else "resample"
-        if initial_states not in ("resample", "fixed"):
+        # ------------------------------------------------------------ game, population, N, fixed X0
+        if initial_states not in (None, "resample", "fixed"):
             raise ValueError(f"initial_states must be 'resample' or 'fixed', got {initial_states!r}")
         if initial_states == "resample" and isinstance(population, Empirical):
             raise ValueError("initial_states='resample' needs a distribution (Gaussian or GaussianMixture); "
                              "an Empirical population has fixed initial states")
         if initial_states == "resample" and X0 is not None:
             raise ValueError("X0 is only used with initial_states='fixed'")
-        # ------------------------------------------------------------ N and fixed X0
+        setup = resolve_setup(n_agents, game=game, preset=preset, population=population, equilibrium=equilibrium,
+                              X0=X0, min_agents=2)
+        game, population, N = setup.game, setup.population, setup.n_agents
         if X0 is None and isinstance(population, Empirical):
             X0 = population.X0
-        if X0 is not None:
-            X0 = game._check_states(X0)
-            if n_agents is not None and n_agents != X0.shape[0]:
-                raise ValueError(f"n_agents = {n_agents} but X0 holds {X0.shape[0]} agents")
-            n_agents = X0.shape[0]
-        if n_agents is None:
-            if pre is None:
-                raise ValueError("n_agents is required unless it follows from a preset or X0")
-            n_agents = pre.n_agents
-        if isinstance(n_agents, bool) or not isinstance(n_agents, int | np.integer) or n_agents < 2:
-            raise ValueError(f"n_agents must be an integer >= 2 (the deviator and the others), got {n_agents!r}")
-        N = int(n_agents)
+        if initial_states is None:
+            initial_states = "fixed" if isinstance(population, Empirical) or X0 is not None else "resample"
         if initial_states == "fixed" and X0 is None:
             X0 = population.sample(N, np.random.default_rng(x0_seed))
+        X0 = None if X0 is None else game._check_states(X0)
         if deviator is not None and (isinstance(deviator, bool) or not isinstance(deviator, int | np.integer)
                                      or not 0 <= deviator < N):
             raise ValueError(f"deviator must be None or an integer in [0, {N}), got {deviator!r}")
-        types_fixed = None
-        if nonuniform:
-            if deviator_type is not None:
-                deviator_type = game._check_type_index(deviator_type)
-            if agent_types is None and equilibrium is not None and getattr(equilibrium, "agent_types", None) \
-                    is not None and equilibrium.agent_types.size == N:
-                agent_types = equilibrium.agent_types
-            if agent_types is None and initial_states == "fixed":
-                if isinstance(population, Empirical) and game.n_types > 1:
-                    raise ValueError("agent_types (N,) is required with an Empirical population of a NonuniformGame "
-                                     f"with {game.n_types} types (each agent's type is part of the population)")
-                agent_types = np.random.default_rng([x0_seed, 1]).choice(game.n_types, size=N, p=game.weights)
-            if agent_types is not None:
-                types_fixed = game.check_agent_types(agent_types, N)
-                types_fixed.setflags(write=False)
-                if deviator_type is not None:
-                    if not np.any(types_fixed == deviator_type):
-                        raise ValueError(f"deviator_type = {deviator_type}: no agent has this type")
-                    if deviator is not None and types_fixed[deviator] != deviator_type:
-                        raise ValueError(f"deviator {deviator} has type {types_fixed[deviator]}, not deviator_type "
-                                         f"= {deviator_type}")
+        # ------------------------------------------------------------ agent types (section 5)
+        if deviator_type is not None:
+            deviator_type = game.check_type_index(deviator_type)
+        draw = None
+        if initial_states == "fixed":  # fixed types, drawn once from the weights (independent of X0)
+            def draw(g, n):
+                return np.random.default_rng([x0_seed, 1]).choice(g.n_types, size=n, p=g.weights)
+        types_fixed = agent_types_for(setup, agent_types, default=draw)  # None: drawn at every reset
+        if types_fixed is not None and deviator_type is not None:
+            if not np.any(types_fixed == deviator_type):
+                raise ValueError(f"deviator_type = {deviator_type}: no agent has this type")
+            if deviator is not None and types_fixed[deviator] != deviator_type:
+                raise ValueError(f"deviator {deviator} has type {types_fixed[deviator]}, not deviator_type "
+                                 f"= {deviator_type}")
         if observation not in MODES:
             raise ValueError(f"observation must be one of {MODES}, got {observation!r}")
         if not isinstance(oracle, bool | np.bool_):
@@ -285,29 +237,12 @@ class CollectiveChoiceDeviationEnv(gym.Env):
         # ------------------------------------------------------------ equilibrium
         eq_population = Empirical(X0) if initial_states == "fixed" else population
         if equilibrium is None:
-            eqs = (game.fixed_points(eq_population, types_fixed) if nonuniform and initial_states == "fixed"
-                   else game.fixed_points(eq_population))
-            if isinstance(selection, bool) or not isinstance(selection, int | np.integer) or \
-                    not -len(eqs) <= selection < len(eqs):
-                raise ValueError(f"selection must index the {len(eqs)} equilibria (sorted by social cost), "
-                                 f"got {selection!r}")
-            equilibrium = eqs[selection]
-        elif equilibrium.game is not game:
-            eg = equilibrium.game
-            if isinstance(eg, NonuniformGame) != nonuniform:
-                raise ValueError(f"equilibrium was computed for a {type(eg).__name__}, the game is a "
-                                 f"{type(game).__name__}")
-            same = (eg.steps == game.steps and np.array_equal(eg.A, game.A) and np.array_equal(eg.B, game.B)
-                    and np.array_equal(eg.targets, game.targets) and np.array_equal(eg.M, game.M)
-                    and (eg.q, eg.r, eg.T) == (game.q, game.r, game.T))
-            if not same:
-                raise ValueError("equilibrium was computed for a different game than the one given")
+            equilibrium = select(solve_equilibria(game, eq_population, agent_types=types_fixed), selection)
         if others is not None and not callable(getattr(others, "rollout", None)):
-            raise TypeError(f"others must have a rollout(game, X0) method, got {type(others).__name__}")
+            raise TypeError(f"others must have a rollout(X0, *, agent_types=None) method, got {type(others).__name__}")
         # ------------------------------------------------------------ spaces
         if action_scale is None:
-            scale = (_nonuniform_control_bound(equilibrium, eq_population) if nonuniform
-                     else equilibrium_control_bound(game, eq_population, N))
+            scale = control_bound(game, eq_population, N, [equilibrium])
         else:
             scale = np.broadcast_to(np.asarray(action_scale, dtype=np.float64), (game.m,)).copy()
             if not np.all(np.isfinite(scale)) or np.any(scale <= 0):
@@ -336,16 +271,12 @@ class CollectiveChoiceDeviationEnv(gym.Env):
         self.observation_mode = observation
         self.dtype = dtype
         self.fixed_deviator = None if deviator is None else int(deviator)
-        self.nonuniform = nonuniform
         self.agent_types = types_fixed
         self.fixed_deviator_type = deviator_type
         self.oracle = bool(oracle)
-        if nonuniform:  # one single-agent simulator per type (the deviator's dynamics and terminal weights)
-            self._cores = [CollectiveChoiceCore(game, 1, types=TypeTable(game.Ad[t:t + 1], game.Bd[t:t + 1],
-                                                                         game.M[t:t + 1]), check=False)
-                           for t in range(game.n_types)]
-        else:
-            self._cores = [CollectiveChoiceCore(game, 1, check=False)]
+        Ad, Bd, M = game.type_arrays  # one single-agent simulator per type (its dynamics and terminal weights)
+        self._cores = [CollectiveChoiceCore(game, 1, types=TypeTable(Ad[t:t + 1], Bd[t:t + 1], M[t:t + 1]), check=False)
+                       for t in range(game.n_types)]
         self.core = self._cores[0]
         self._X0_fixed = X0
         self._fixed_cache = None  # (X, U, total, choice, oracle result) for fixed X0
@@ -354,29 +285,18 @@ class CollectiveChoiceDeviationEnv(gym.Env):
         self._x = None
 
     # ---------------------------------------------------------------- episode set-up
-    def _population_trajectories(self, X0, types=None):
-        if not self.nonuniform:
-            if self.others is None:
-                X, U = self.equilibrium.rollout(X0)
-            else:
-                X, U = self.others.rollout(self.game, X0)
-                X, U = self.game._check_trajectory(X, U)
-            return X, U
+    def _population_trajectories(self, X0, types):
+        """(X, U) of every agent playing the others' policy (the equilibrium's laws, or ``others``)."""
         if self.others is None:
             return self.equilibrium.rollout(X0, agent_types=types)
-        X, U = self.others.rollout(self.game, X0, agent_types=types)
-        X, U = np.asarray(X, dtype=np.float64), np.asarray(U, dtype=np.float64)
-        K, N = self.game.steps, X0.shape[0]
-        if X.shape != (K + 1, N, self.game.n) or U.shape != (K, N, self.game.m):
-            raise ValueError(f"others.rollout must return X ({K + 1}, {N}, {self.game.n}) and U ({K}, {N}, "
-                             f"{self.game.m}), got {X.shape} and {U.shape}")
-        return X, U
+        X, U = self.others.rollout(X0, agent_types=types)
+        return self.game._check_trajectory(np.asarray(X, dtype=np.float64), np.asarray(U, dtype=np.float64))
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         """Start an episode (Starting State); returns (observation, info)."""
         super().reset(seed=seed)
         options = {} if options is None else dict(options)
-        allowed = ("deviator", "X0", "agent_types") if self.nonuniform else ("deviator", "X0")
+        allowed = ("deviator", "X0", "agent_types")
         unknown = set(options) - set(allowed)
         if unknown:
             raise ValueError(f"unknown reset option(s) {sorted(unknown)}; allowed: "
@@ -393,17 +313,16 @@ class CollectiveChoiceDeviationEnv(gym.Env):
             d = self._pick_deviator(d, types, drawn=False)
             if self._fixed_cache is None:
                 X, U = self._population_trajectories(self._X0_fixed, types)
-                res = (best_responses(self.game, trajectories=(X, U), **self._types_kw(types)) if self.oracle
-                       else None)
+                res = best_responses(self.game, trajectories=(X, U), agent_types=types) if self.oracle else None
                 costs = (res.equilibrium_cost if res is not None
-                         else self.game.cost(X, U, mean=X.mean(axis=1), **self._types_kw(types)))
+                         else self.game.cost(X, U, mean=X.mean(axis=1), agent_types=types))
                 self._fixed_cache = (X, U, X.sum(axis=1), res, costs)
             X, U, total, res, costs = self._fixed_cache
             row = d
         else:
-            if self.nonuniform and "agent_types" in options:
+            if "agent_types" in options:
                 types = self.game.check_agent_types(options["agent_types"], N)
-            drawn = self.nonuniform and types is None
+            drawn = types is None
             d = self._pick_deviator(d, types, drawn)
             if "X0" in options:
                 X0 = self.game._check_states(options["X0"], "options['X0']")
@@ -418,21 +337,19 @@ class CollectiveChoiceDeviationEnv(gym.Env):
             X, U = self._population_trajectories(X0, types)
             total = X.sum(axis=1)
             if self.oracle:
-                res = best_responses(self.game, trajectories=(X, U), agents=[d], **self._types_kw(types))
+                res = best_responses(self.game, trajectories=(X, U), agents=[d], agent_types=types)
                 costs = res.equilibrium_cost
             else:  # J_d of the joint trajectory, as the oracle computes it (same arithmetic)
                 res = None
-                costs = self.game.cost(X[:, d:d + 1], U[:, d:d + 1], mean=X.mean(axis=1), **self._types_kw(types, d))
+                costs = self.game.cost(X[:, d:d + 1], U[:, d:d + 1], mean=X.mean(axis=1), agent_types=types[d:d + 1])
             row = 0
         others_sum = total - X[:, d]
-        theta = int(types[d]) if self.nonuniform else 0
+        theta = int(types[d])
         self.core = self._cores[theta]
         if self.others is not None:
             eq_target = int(self.core.nearest_target(X[-1, d:d + 1])[0])
-        elif self.nonuniform:
-            eq_target = int(self.equilibrium.choice(X[0, d:d + 1], agent_types=types[d:d + 1])[0])
         else:
-            eq_target = int(self.equilibrium.choice(X[0, d:d + 1])[0])
+            eq_target = int(self.equilibrium.choice(X[0, d:d + 1], agent_types=types[d:d + 1])[0])
         X0 = X[0]
         z0 = (X0.sum(axis=0) - X0[d]) / (N - 1)
         self._episode = ep = {
@@ -450,12 +367,6 @@ class CollectiveChoiceDeviationEnv(gym.Env):
         self._k = 0
         self._x = X0[d].copy()
         return self._observation(), self._summary(final=False)
-
-    def _types_kw(self, types, d: int | None = None) -> dict:
-        """``agent_types=`` for NonuniformGame calls: of every agent, or of agent d only."""
-        if not self.nonuniform:
-            return {}
-        return {"agent_types": types if d is None else types[d:d + 1]}
 
     def _pick_deviator(self, d, types, drawn: bool) -> int:
         """The episode's deviator: d if given, else uniform over all agents. With ``deviator_type`` and
@@ -537,8 +448,7 @@ class CollectiveChoiceDeviationEnv(gym.Env):
         ep = self._episode
         info = {k: ep[k] for k in ("deviator", "equilibrium_target", "best_response_target",
                                    "equilibrium_cost", "best_response_cost", "exact_gain") if k in ep}
-        if self.nonuniform:
-            info["deviator_type"] = ep["deviator_type"]
+        info["deviator_type"] = ep["deviator_type"]
         if final:
             gain = ep["equilibrium_cost"] - ep["cost"]
             info["deviator_cost"] = ep["cost"]
@@ -622,8 +532,8 @@ class CollectiveChoiceDeviationEnv(gym.Env):
         k = min(self._k, self.game.steps - 1)
         if self.others is None or target is not None:
             j = ep["equilibrium_target"] if target is None else int(target)
-            kw = {"agent_types": np.array([ep["deviator_type"]])} if self.nonuniform else {}
-            u = self.equilibrium.control(k, self._x[None], np.array([j]), **kw)[0]
+            u = self.equilibrium.control(k, self._x[None], choice=np.array([j]),
+                                         agent_types=np.array([ep["deviator_type"]]))[0]
         else:
             u = ep["U"][k, ep["deviator"]]
         return u / self.action_scale
@@ -640,52 +550,9 @@ class CollectiveChoiceDeviationEnv(gym.Env):
             raise RuntimeError("call reset() first")
         if ep["br_controls"] is None:
             res = best_responses(self.game, trajectories=(ep["X"], ep["U"]), agents=[ep["deviator"]],
-                                 return_trajectories=True, **self._types_kw(ep["types"]))
+                                 return_trajectories=True, agent_types=ep["types"])
             ep["br_controls"] = res.best_response_controls[:, 0] / self.action_scale
         return ep["br_controls"].copy()
-
-
-def _nonuniform_control_bound(eq, population, margin: float = 1.5) -> np.ndarray:
-    """(m,) b with |u_{k,c}| ≤ b_c for the controls of a nonuniform equilibrium, every type and target.
-
-    Along the equilibrium (its anticipated path x̂ is fixed) an agent of type θ heading to target j
-    from x_0 plays u_k = −K_{j,k}^θ x_k − f_{j,k}^θ (eq:ctrinit) with x_k = Φ_j^θ(k) x_0 + o_j^θ(k), so
-    u_k = G x_0 + h is affine in x_0. Its maximum over the population's region of initial states is
-    |G c + h|_c + |(G L)_c| over an ellipsoid {c + L z : |z| ≤ 1} (each Gaussian component, radius
-    the χ² quantile of 1 − P_OUTSIDE, as in ``envs.collective_choice.bounds``), or the exact maximum
-    over the agents of an Empirical population. Taken over every type θ and target j (a deviator of
-    any type may head anywhere), times ``margin``; a component whose bound is 0 gets 10⁻³ of the
-    largest. Unlike the uniform bound it holds for this equilibrium, not every split.
-    """
-    game = eq.game
-    K = game.steps
-    gain = np.moveaxis(eq.tracking.gain, 2, 1)                      # (types, l, K, m, n)
-    ff = np.moveaxis(eq.tracking.feedforward, 2, 1)                 # (types, l, K, m)
-    Phi = game.closed_loop_transitions[:, :, :K]                    # (types, l, K, n, n)
-    off = game.coefficients(eq.mean_path).offsets[:, :, :K]         # (types, l, K, n)
-    G = -np.einsum("tjkmn,tjkna->tjkma", gain, Phi)
-    h = -np.einsum("tjkmn,tjkn->tjkm", gain, off) - ff
-    bound = np.zeros(game.m)
-    if isinstance(population, Empirical):
-        X0 = population.X0
-        for t in range(game.n_types):  # loop over types and targets; (K, N, m) each
-            for j in range(game.l):
-                u = np.einsum("kma,na->knm", G[t, j], X0) + h[t, j][:, None, :]
-                bound = np.maximum(bound, np.abs(u).max(axis=(0, 1)))
-    else:
-        comps = population.components if isinstance(population, GaussianMixture) else (population,)
-        for comp in comps:  # loop over mixture components
-            vals, vecs = np.linalg.eigh(np.asarray(comp.cov, dtype=float))
-            keep = vals > 1e-12 * max(1.0, float(vals.max(initial=0.0)))
-            F = vecs[:, keep] * np.sqrt(vals[keep])
-            rho = float(np.sqrt(chi2.ppf(1.0 - P_OUTSIDE, df=max(int(keep.sum()), 1))))
-            GF = np.einsum("tjkma,ar->tjkmr", G, F)
-            spread = rho * np.sqrt(np.einsum("tjkmr,tjkmr->tjkm", GF, GF))
-            centre = np.abs(np.einsum("tjkma,a->tjkm", G, comp.mean) + h)
-            bound = np.maximum(bound, (centre + spread).max(axis=(0, 1, 2)))
-    bound = margin * bound
-    top = float(bound.max())
-    return np.maximum(bound, 1e-3 * top if top > 0 else 1.0)
 
 
 if ENV_ID not in gym.registry:

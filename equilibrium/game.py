@@ -22,6 +22,7 @@ from scipy.linalg import expm
 
 from ._validation import as_float_array, as_scalar, as_system
 from .basins import BasinCoefficients, basin_coefficients
+from .protocol import GameProtocol, TypeArrays
 from .riccati import (
     MeanPathMap,
     RiccatiGains,
@@ -56,25 +57,6 @@ def warn_if_uncontrollable(A: np.ndarray, B: np.ndarray, who: str = "(A, B)", st
                       "apply: agents may not reach the targets", UncontrollableWarning, stacklevel=stacklevel)
 
 
-class TimeGrid:
-    """The time grid of a game with attributes ``T``, ``steps`` and (l, n) ``targets``: t_k = k dt."""
-
-    @property
-    def l(self) -> int:  # noqa: E743
-        """Number of targets."""
-        return self.targets.shape[0]
-
-    @property
-    def dt(self) -> float:
-        """dt = T / K."""
-        return self.T / self.steps
-
-    @property
-    def times(self) -> np.ndarray:
-        """(K+1,) the grid t_k = k dt."""
-        return np.arange(self.steps + 1) * self.dt
-
-
 def zoh(A: np.ndarray, B: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
     """Exact zero-order-hold discretization: expm([[A, B], [0, 0]] dt) = [[Ad, Bd], [0, I]]."""
     n, m = B.shape
@@ -85,8 +67,8 @@ def zoh(A: np.ndarray, B: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray
 
 
 @dataclass(frozen=True, eq=False)
-class Game(TimeGrid):
-    """The exact discrete-time collective-choice game.
+class Game(GameProtocol):
+    """The exact discrete-time collective-choice game (the one-type case of :mod:`equilibrium.protocol`).
 
     Args:
         A: (n, n) drift matrix. A scalar is a 1×1 system.
@@ -182,48 +164,41 @@ class Game(TimeGrid):
         xbar0 = self._check_state(xbar0, "xbar0")
         return self.mean_path_map.path(xbar0, split @ self.targets)
 
-    # ------------------------------------------------------------------ costs
-    def cost_parts(self, X, U, mean=None) -> dict[str, np.ndarray]:
-        """Per-agent parts of J_i: ``social`` Σ dt q/2|x−x̄|², ``control`` Σ dt r/2|u|², ``terminal``.
+    # ------------------------------------------------------------------ types (one)
+    n_types = 1
 
-        Args:
-            X: (K+1, N, n) states.
-            U: (K, N, m) controls.
-            mean: optional (K+1, n) path to use for x̄ (default: the realized mean of X).
-        """
-        X, U = self._check_trajectory(X, U)
-        xbar = X.mean(axis=1) if mean is None else as_float_array(mean, "mean", ndim=2)
-        if xbar.shape != (self.steps + 1, self.n):
-            raise ValueError(f"mean must have shape ({self.steps + 1}, {self.n}), got {xbar.shape}")
-        dev = X[:-1] - xbar[:-1, None, :]
-        social = 0.5 * self.q * self.dt * np.einsum("kni,kni->n", dev, dev)
-        control = 0.5 * self.r * self.dt * np.einsum("kni,kni->n", U, U)
-        terminal = 0.5 * self.M * self.terminal_distance2(X[-1]).min(axis=1)
-        return {"social": social, "control": control, "terminal": terminal}
+    @property
+    def weights(self) -> np.ndarray:
+        """(1,) the single type's weight."""
+        return np.ones(1)
 
-    def cost(self, X, U, mean=None) -> np.ndarray:
-        """(N,) J_i of the discrete game, x̄ the realized mean of the N agents in X (or ``mean``)."""
-        parts = self.cost_parts(X, U, mean)
-        return parts["social"] + parts["control"] + parts["terminal"]
+    @cached_property
+    def type_arrays(self) -> TypeArrays:
+        """The single type: Ad[None], Bd[None], M (1, l) (:mod:`equilibrium.protocol`)."""
+        out = TypeArrays(self.Ad[None], self.Bd[None], np.full((1, self.l), float(self.M)))
+        out.M.setflags(write=False)
+        return out
 
-    def terminal_distance2(self, XK) -> np.ndarray:
-        """(N, l) |x_i − p_j|² for final states XK (N, n)."""
-        XK = np.asarray(XK, dtype=float)
-        return (np.einsum("ni,ni->n", XK, XK)[:, None] - 2.0 * XK @ self.targets.T
-                + np.einsum("ji,ji->j", self.targets, self.targets)[None, :]).clip(min=0.0)
+    def _terminal_weights(self, agent_types: np.ndarray):
+        return self.M
 
-    def step(self, X, U) -> np.ndarray:
+    def step(self, X, U, *, agent_types=None) -> np.ndarray:
         """One step of the dynamics for the whole population: X (N, n), U (N, m) → (N, n)."""
+        if agent_types is not None:
+            self.check_agent_types(agent_types, np.shape(X)[0])
         return X @ self.Ad.T + U @ self.Bd.T
 
     # ------------------------------------------------------------------ equilibria
-    def fixed_points(self, population, **options):
+    def fixed_points(self, population, *, agent_types=None, **options):
         """Every fixed point of the split map, sorted by social cost (ascending).
 
         See :func:`equilibrium.fixed_points.fixed_points` for the methods and options.
+        ``agent_types``: protocol argument (None or all 0: the game has one type).
         """
         from .fixed_points import fixed_points
 
+        if agent_types is not None:
+            self.check_agent_types(agent_types, len(np.atleast_1d(agent_types)))
         return fixed_points(self, population, **options)
 
     # ------------------------------------------------------------------ validation helpers
@@ -238,19 +213,3 @@ class Game(TimeGrid):
         if x.shape != (self.n,):
             raise ValueError(f"{name} must have shape ({self.n},), got {x.shape}")
         return x
-
-    def _check_states(self, X0, name: str = "X0") -> np.ndarray:
-        X0 = as_float_array(X0, name, ndim=2)
-        if X0.shape[1] != self.n:
-            raise ValueError(f"{name} must have shape (N, {self.n}), got {X0.shape}")
-        return X0
-
-    def _check_trajectory(self, X, U) -> tuple[np.ndarray, np.ndarray]:
-        X = as_float_array(X, "X", ndim=3)
-        U = as_float_array(U, "U", ndim=3)
-        K = self.steps
-        if X.shape[0] != K + 1 or X.shape[2] != self.n:
-            raise ValueError(f"X must have shape ({K + 1}, N, {self.n}), got {X.shape}")
-        if U.shape != (K, X.shape[1], self.m):
-            raise ValueError(f"U must have shape ({K}, {X.shape[1]}, {self.m}), got {U.shape}")
-        return X, U

@@ -48,9 +48,10 @@ import numpy as np
 
 from ._blas import single_threaded_blas
 from ._validation import as_float_array, as_matrix, as_scalar, as_vector
-from .game import TimeGrid, warn_if_uncontrollable, zoh
+from .game import warn_if_uncontrollable, zoh
 from .nonuniform_result import BasinStatistics, NonuniformEquilibrium, NonuniformTracking, PathCoefficients
 from .populations import Empirical, Gaussian, GaussianMixture
+from .protocol import GameProtocol, TypeArrays
 from .riccati import RiccatiGains, riccati_gains, track
 
 __all__ = ["AgentType", "AssumptionBounds", "BasinStatistics", "NonuniformEquilibrium", "NonuniformGame",
@@ -213,8 +214,8 @@ class AssumptionBounds:
 # the game
 # ---------------------------------------------------------------------------------------------
 @dataclass(frozen=True, eq=False)
-class NonuniformGame(TimeGrid):
-    """The discrete-time collective-choice game with agent types (section 5).
+class NonuniformGame(GameProtocol):
+    """The discrete-time collective-choice game with agent types (section 5; :mod:`equilibrium.protocol`).
 
     Args:
         types: sequence of :class:`AgentType` (all with the same n and m).
@@ -372,20 +373,20 @@ class NonuniformGame(TimeGrid):
 
     def type_gains(self, theta: int, target: int) -> RiccatiGains:
         """The Riccati solution Γ_{j,k}^θ, K_{j,k}^θ (eq:abd-1init, Γ_K = M_θj I) of one type and target."""
-        theta, target = self._check_type_index(theta), self._check_target_index(target)
+        theta, target = self.check_type_index(theta), self._check_target_index(target)
         d = self._data[theta]
         return d.groups[d.group_of[target]].gains
 
     def halfspace_type(self, theta: int) -> bool:
         """True when type θ has one terminal weight for all targets (basins are polytopes)."""
-        return self._data[self._check_type_index(theta)].halfspace
+        return self._data[self.check_type_index(theta)].halfspace
 
     def type_game(self, theta: int, M: float | None = None, **overrides):
         """The uniform :class:`~equilibrium.game.Game` of type θ (scalar M: the type's M if all equal,
         else ``M`` must be given)."""
         from .game import Game
 
-        theta = self._check_type_index(theta)
+        theta = self.check_type_index(theta)
         Mv = self.M[theta]
         if M is None:
             if np.any(Mv != Mv[0]):
@@ -402,7 +403,7 @@ class NonuniformGame(TimeGrid):
         ``gamma``, ``Phi``, ``Psi`` and ``tracking(path)`` give Γ_j^θ, Φ_j^θ, Ψ_j^θ, β_j^θ, δ_j^θ."""
         from .continuous import ContinuousGame
 
-        theta, target = self._check_type_index(theta), self._check_target_index(target)
+        theta, target = self.check_type_index(theta), self._check_target_index(target)
         t = self.types[theta]
         return ContinuousGame(A=t.A, B=t.B, targets=self.targets[[target]], q=self.q, r=self.r,
                               M=float(self.M[theta, target]), T=self.T, **options)
@@ -465,79 +466,27 @@ class NonuniformGame(TimeGrid):
         return NonuniformTracking(path=path, Gamma=Gamma, gain=gain, beta=beta, delta=delta, feedforward=ff)
 
     # ------------------------------------------------------------------ agents
-    def _check_type_index(self, theta) -> int:
-        if isinstance(theta, bool) or not isinstance(theta, int | np.integer) or not 0 <= theta < self.n_types:
-            raise ValueError(f"type index must be an integer in 0..{self.n_types - 1}, got {theta!r}")
-        return int(theta)
-
     def _check_target_index(self, j) -> int:
         if isinstance(j, bool) or not isinstance(j, int | np.integer) or not 0 <= j < self.l:
             raise ValueError(f"target index must be an integer in 0..{self.l - 1}, got {j!r}")
         return int(j)
 
-    def check_agent_types(self, agent_types, N: int) -> np.ndarray:
-        """(N,) int type indices; None is allowed for a single-type game (all agents type 0)."""
-        if agent_types is None:
-            if self.n_types == 1:
-                return np.zeros(N, dtype=np.int64)
-            raise ValueError(f"agent_types is required: the game has {self.n_types} types, so each of the "
-                             f"{N} agents needs a type index in 0..{self.n_types - 1} (an (N,) integer array)")
-        a = np.asarray(agent_types)
-        if a.shape != (N,):
-            raise ValueError(f"agent_types must have shape ({N},), got {a.shape}")
-        if a.size and not np.issubdtype(a.dtype, np.integer):
-            if not np.all(np.mod(a, 1) == 0):
-                raise TypeError(f"agent_types must hold integer type indices, got dtype {a.dtype}")
-        a = a.astype(np.int64)
-        if a.size and (a.min() < 0 or a.max() >= self.n_types):
-            raise ValueError(f"agent_types must be in 0..{self.n_types - 1}, got values in [{a.min()}, {a.max()}]")
-        return a
+    @cached_property
+    def type_arrays(self) -> TypeArrays:
+        """(Ad, Bd, M) stacked over types (:mod:`equilibrium.protocol`)."""
+        return TypeArrays(self.Ad, self.Bd, self.M)
 
-    def _check_states(self, X0, name: str = "X0") -> np.ndarray:
-        X0 = as_float_array(X0, name, ndim=2)
-        if X0.shape[1] != self.n:
-            raise ValueError(f"{name} must have shape (N, {self.n}), got {X0.shape}")
-        return X0
+    def _terminal_weights(self, agent_types: np.ndarray) -> np.ndarray:
+        return self.M[agent_types]
 
-    def step(self, X, U, agent_types=None) -> np.ndarray:
+    def step(self, X, U, *, agent_types=None) -> np.ndarray:
         """x_{k+1} = Ad_θ x + Bd_θ u for the whole population: X (N, n), U (N, m) → (N, n)."""
         X = np.asarray(X, dtype=float)
         U = np.asarray(U, dtype=float)
         a = self.check_agent_types(agent_types, X.shape[0])
         return np.einsum("nij,nj->ni", self.Ad[a], X) + np.einsum("nij,nj->ni", self.Bd[a], U)
 
-    def terminal_distance2(self, XK) -> np.ndarray:
-        """(N, l) |x_i − p_j|²."""
-        XK = np.asarray(XK, dtype=float)
-        return (np.einsum("ni,ni->n", XK, XK)[:, None] - 2.0 * XK @ self.targets.T
-                + np.einsum("ji,ji->j", self.targets, self.targets)[None, :]).clip(min=0.0)
-
-    def cost_parts(self, X, U, mean=None, agent_types=None) -> dict[str, np.ndarray]:
-        """Per-agent parts of J_i (eq:sysininitial, discrete): ``social``, ``control`` and
-        ``terminal`` = min_j M_{θ_i j}/2 |x_{i,K} − p_j|²; X (K+1, N, n), U (K, N, m)."""
-        X = as_float_array(X, "X", ndim=3)
-        U = as_float_array(U, "U", ndim=3)
-        K = self.steps
-        if X.shape[0] != K + 1 or X.shape[2] != self.n:
-            raise ValueError(f"X must have shape ({K + 1}, N, {self.n}), got {X.shape}")
-        if U.shape != (K, X.shape[1], self.m):
-            raise ValueError(f"U must have shape ({K}, {X.shape[1]}, {self.m}), got {U.shape}")
-        a = self.check_agent_types(agent_types, X.shape[1])
-        xbar = X.mean(axis=1) if mean is None else as_float_array(mean, "mean", ndim=2)
-        if xbar.shape != (K + 1, self.n):
-            raise ValueError(f"mean must have shape ({K + 1}, {self.n}), got {xbar.shape}")
-        dev = X[:-1] - xbar[:-1, None, :]
-        social = 0.5 * self.q * self.dt * np.einsum("kni,kni->n", dev, dev)
-        control = 0.5 * self.r * self.dt * np.einsum("kni,kni->n", U, U)
-        terminal = 0.5 * (self.M[a] * self.terminal_distance2(X[-1])).min(axis=1)
-        return {"social": social, "control": control, "terminal": terminal}
-
-    def cost(self, X, U, mean=None, agent_types=None) -> np.ndarray:
-        """(N,) J_i of the discrete game with per-type terminal weights."""
-        parts = self.cost_parts(X, U, mean, agent_types)
-        return parts["social"] + parts["control"] + parts["terminal"]
-
-    def cost_to_go(self, X0, path, agent_types=None) -> np.ndarray:
+    def cost_to_go(self, X0, path, *, agent_types=None) -> np.ndarray:
         """(N, l) V_j^{θ_i}(x_i) = ½xᵀΓ_{j,0}x + β_{j,0}ᵀx + δ_{j,0} when tracking ``path``."""
         X0 = self._check_states(X0)
         a = self.check_agent_types(agent_types, X0.shape[0])
@@ -555,7 +504,7 @@ class NonuniformGame(TimeGrid):
         return V
 
     # ------------------------------------------------------------------ the operator G_p
-    def basin_statistics(self, path, population, agent_types=None, *, second: bool = False,
+    def basin_statistics(self, path, population, *, agent_types=None, second: bool = False,
                          **options) -> BasinStatistics:
         """P_θ(D_j^θ(x̂)), E_θ[x0 1_D] (and E_θ[x0x0ᵀ1_D] if ``second``) for every type and target.
 
@@ -567,28 +516,28 @@ class NonuniformGame(TimeGrid):
         from .nonuniform_solver import make_statistics
 
         path = self._check_path(path)
-        st = make_statistics(self, population, agent_types, **options)
+        st = make_statistics(self, population, agent_types=agent_types, **options)
         return st.statistics(self.coefficients(path), second=second)
 
-    def path_map(self, path, population, agent_types=None, **options) -> np.ndarray:
+    def path_map(self, path, population, *, agent_types=None, **options) -> np.ndarray:
         """G_p(x̂) (eq:meaninit): (K+1, n) population mean of the optimal trajectories tracking x̂."""
         from .nonuniform_solver import make_statistics
 
         path = self._check_path(path)
-        st = make_statistics(self, population, agent_types, **options)
+        st = make_statistics(self, population, agent_types=agent_types, **options)
         return st.G(path.ravel())[0].reshape(self.steps + 1, self.n)
 
-    def fixed_points(self, population, agent_types=None, **options):
+    def fixed_points(self, population, *, agent_types=None, **options):
         """Every fixed point of G_p found, as :class:`NonuniformEquilibrium` sorted by social cost.
 
         See :func:`equilibrium.nonuniform_solver.nonuniform_fixed_points` for methods and options.
         """
         from .nonuniform_solver import nonuniform_fixed_points
 
-        return nonuniform_fixed_points(self, population, agent_types, **options)
+        return nonuniform_fixed_points(self, population, agent_types=agent_types, **options)
 
     # ------------------------------------------------------------------ Assumption bounds
-    def assumption_bounds(self, population, agent_types=None, *, exact_k3_steps: int = 200) -> AssumptionBounds:
+    def assumption_bounds(self, population, *, agent_types=None, exact_k3_steps: int = 200) -> AssumptionBounds:
         """k1, k2, k3 of eq. ``bounds`` and Assumption ``assumption: bounds`` (see :class:`AssumptionBounds`)."""
         K, n, Qd, dt = self.steps, self.n, self.q * self.dt, self.dt
         if isinstance(population, Empirical):

@@ -110,34 +110,34 @@ class NonuniformEquilibrium(Equilibrium):
     weights: np.ndarray | None = None
     iterations: int = 0
 
-    def _types(self, agent_types, N: int) -> np.ndarray:
-        if agent_types is None and self.agent_types is not None and N == self.agent_types.size:
-            return self.agent_types
-        return self.game.check_agent_types(agent_types, N)
-
     @cached_property
     def tracking(self) -> NonuniformTracking:
         """Per-type, per-target β, δ, gains and feedforwards tracking x̂ (eq:abd-1init – eq:abd-3init)."""
         return self.game.track(self.mean_path)
 
+    @property
+    def typed_tracking(self) -> NonuniformTracking:
+        """:attr:`tracking` (already with the type axis first; :mod:`equilibrium.protocol`)."""
+        return self.tracking
+
     @cached_property
     def _coef(self) -> PathCoefficients:
         return self.game.coefficients(self.mean_path)
 
-    def cost_to_go(self, X0, agent_types=None) -> np.ndarray:
+    def cost_to_go(self, X0, *, agent_types=None) -> np.ndarray:
         """(N, l) V_j^{θ_i}(x_i) = ½xᵀΓ_{j,0}^θx + β_{j,0}^θᵀx + δ_{j,0}^θ."""
         X0 = self.game._check_states(X0)
         return self.game._values(X0, self._types(agent_types, X0.shape[0]), self._coef)
 
-    def choice(self, X0, agent_types=None) -> np.ndarray:
+    def choice(self, X0, *, agent_types=None) -> np.ndarray:
         """(N,) target picked by each agent (argmin_j V_j^{θ_i}, ties → lowest index; eq:daeinit)."""
-        return np.argmin(self.cost_to_go(X0, agent_types), axis=1)
+        return np.argmin(self.cost_to_go(X0, agent_types=agent_types), axis=1)
 
-    def anticipated_cost(self, X0, agent_types=None) -> np.ndarray:
+    def anticipated_cost(self, X0, *, agent_types=None) -> np.ndarray:
         """(N,) cost each agent expects when the population mean is exactly x̂."""
-        return np.min(self.cost_to_go(X0, agent_types), axis=1)
+        return np.min(self.cost_to_go(X0, agent_types=agent_types), axis=1)
 
-    def control(self, k: int, X, choice, agent_types=None) -> np.ndarray:
+    def control(self, k: int, X, *, choice, agent_types=None) -> np.ndarray:
         """(N, m) equilibrium control u = −K_{j,k}^θ x − f_{j,k}^θ (eq:ctrinit) with θ = agent_types, j = choice."""
         X = np.asarray(X, dtype=float)
         a = self._types(agent_types, X.shape[0])
@@ -145,7 +145,7 @@ class NonuniformEquilibrium(Equilibrium):
         tr = self.tracking
         return -np.einsum("nij,nj->ni", tr.gain[a, k, ch], X) - tr.feedforward[a, k, ch]
 
-    def rollout(self, X0, choice=None, agent_types=None) -> tuple[np.ndarray, np.ndarray]:
+    def rollout(self, X0, *, choice=None, agent_types=None) -> tuple[np.ndarray, np.ndarray]:
         """Every agent plays its equilibrium feedback law from X0 (N, n).
 
         Returns:
@@ -154,7 +154,7 @@ class NonuniformEquilibrium(Equilibrium):
         game = self.game
         X0 = game._check_states(X0)
         a = self._types(agent_types, X0.shape[0])
-        ch = self.choice(X0, a) if choice is None else np.asarray(choice)
+        ch = self.choice(X0, agent_types=a) if choice is None else np.asarray(choice)
         K, N = game.steps, X0.shape[0]
         tr = self.tracking
         Ad, Bd = game.Ad[a], game.Bd[a]

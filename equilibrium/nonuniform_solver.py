@@ -349,7 +349,7 @@ class _EmpiricalStats(_Stats):
         return float(np.mean(V.min(axis=1)))
 
 
-def make_statistics(game, population, agent_types=None, **options) -> _Stats:
+def make_statistics(game, population, *, agent_types=None, **options) -> _Stats:
     """The basin-statistics engine of ``population`` for ``game`` (see the module docstring)."""
     if isinstance(population, Empirical):
         if population.n != game.n:
@@ -370,7 +370,7 @@ def make_statistics(game, population, agent_types=None, **options) -> _Stats:
 # ---------------------------------------------------------------------------------------------
 # the search
 # ---------------------------------------------------------------------------------------------
-def nonuniform_fixed_points(game, population, agent_types=None, *, tol: float = 1e-9, max_iter: int = 40,
+def nonuniform_fixed_points(game, population, *, agent_types=None, tol: float = 1e-9, max_iter: int = 40,
                             lattice: int | None = None, uniform_starts: bool = True, starts=(),
                             dedupe: float = 1e-6, exhaustive: bool | None = None, max_lattice: int = 2_000_000,
                             allow_empty: bool = False, stability: bool = True, **stat_options) -> Equilibria:
@@ -404,7 +404,7 @@ def nonuniform_fixed_points(game, population, agent_types=None, *, tol: float = 
 
 def _fixed_points(game, population, agent_types, tol, max_iter, lattice, uniform_starts, starts, dedupe,
                   exhaustive, max_lattice, allow_empty, stability, stat_options) -> Equilibria:
-    st = make_statistics(game, population, agent_types, **stat_options)
+    st = make_statistics(game, population, agent_types=agent_types, **stat_options)
     l = game.l
     start_paths = []
     found: list[tuple[np.ndarray, float, int, str]] = []

@@ -175,13 +175,21 @@ register(Preset(
 DEFAULT_PRESET = "paper_binary"
 
 
-def preset(name: str) -> Preset:
-    """The registered preset ``name`` (a clear error lists the known names)."""
-    try:
+def preset(name: str):
+    """The registered preset ``name``: a uniform :class:`Preset`, or else a nonuniform preset of
+    :mod:`equilibrium.presets_nonuniform` (section 5). The one preset resolver of the project; an
+    unknown name gets an error listing both registries (and the closest name)."""
+    if not isinstance(name, str):
+        raise TypeError(f"preset must be a preset name (str), got {type(name).__name__}")
+    if name in PRESETS:
         return PRESETS[name]
-    except KeyError:
-        import difflib
+    from .presets_nonuniform import NONUNIFORM_PRESETS
 
-        close = difflib.get_close_matches(name, PRESETS, n=1)
-        hint = f"; did you mean {close[0]!r}?" if close else ""
-        raise ValueError(f"unknown preset {name!r}{hint} Known presets: {sorted(PRESETS)}") from None
+    if name in NONUNIFORM_PRESETS:
+        return NONUNIFORM_PRESETS[name]
+    import difflib
+
+    close = difflib.get_close_matches(name, [*PRESETS, *NONUNIFORM_PRESETS], n=1)
+    hint = f"; did you mean {close[0]!r}?" if close else ""
+    raise ValueError(f"unknown preset {name!r}{hint} Known presets: {sorted(PRESETS)}; nonuniform presets "
+                     f"(section 5): {sorted(NONUNIFORM_PRESETS)}")

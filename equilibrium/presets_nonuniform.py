@@ -170,7 +170,7 @@ def report(p: NonuniformPreset, *, mc_agents: int = 100_000, seed: int = 0) -> s
     X, _U = best.rollout(X0, agent_types=a)
     err = float(np.max(np.abs(X.mean(axis=1) - best.mean_path)))
     sd = float(np.max(X.std(axis=1)))
-    split_mc = np.bincount(best.choice(X0, a), minlength=game.l) / mc_agents
+    split_mc = np.bincount(best.choice(X0, agent_types=a), minlength=game.l) / mc_agents
     lines.append(f"Monte Carlo ({mc_agents} agents, types drawn with the weights) of the lowest-cost equilibrium: "
                  f"max_t |mean - x_hat| = {err:.4f} (max_t sd / sqrt(N) = {sd / np.sqrt(mc_agents):.4f}), "
                  f"sampled split {_fmt(split_mc)}")

@@ -12,6 +12,7 @@ from functools import cached_property
 
 import numpy as np
 
+from .protocol import TypedTracking
 from .riccati import TrackingSolution
 
 
@@ -45,33 +46,56 @@ class Equilibrium:
     method: str = ""
     info: dict = field(default_factory=dict)
 
+    #: the Empirical population's agents' types (nonuniform equilibria); None for a uniform game
+    agent_types = None
+
+    def _types(self, agent_types, N: int) -> np.ndarray:
+        """(N,) the agents' types: ``agent_types``, else the equilibrium's own (an Empirical population
+        of N agents), else type 0 of a single-type game (:mod:`equilibrium.protocol`)."""
+        if agent_types is None and self.agent_types is not None and N == self.agent_types.size:
+            return self.agent_types
+        return self.game.check_agent_types(agent_types, N)
+
     @cached_property
     def tracking(self) -> TrackingSolution:
         """β_k^j, δ_k^j and feedforwards k_k^j for tracking x̂ (Lemma lemma: tracking)."""
         return self.game.track(self.mean_path)
 
-    def choice(self, X0) -> np.ndarray:
+    @cached_property
+    def typed_tracking(self) -> TypedTracking:
+        """:attr:`tracking` with a type axis first (one type; gains broadcast over the targets)."""
+        G, tr = self.game.gains, self.tracking
+        K, l, n, m = self.game.steps, self.game.l, self.game.n, self.game.m
+        return TypedTracking(path=self.mean_path, Gamma=np.broadcast_to(G.Gamma[None, :, None], (1, K + 1, l, n, n)),
+                             gain=np.broadcast_to(G.K[None, :, None], (1, K, l, m, n)), beta=tr.beta[None],
+                             delta=tr.delta[None], feedforward=tr.feedforward[None])
+
+    def choice(self, X0, *, agent_types=None) -> np.ndarray:
         """(N,) index of the target each initial state picks when tracking x̂ (ties → lowest)."""
         X0 = self.game._check_states(X0)
+        self._types(agent_types, X0.shape[0])
         return self.game.basins.choice(X0, self.xbar0, self.split)
 
-    def cost_to_go(self, X0) -> np.ndarray:
+    def cost_to_go(self, X0, *, agent_types=None) -> np.ndarray:
         """(N, l) optimal tracking cost of each target: ½xᵀΓ_0x + β_0^jᵀx + δ_0^j."""
         X0 = self.game._check_states(X0)
+        self._types(agent_types, X0.shape[0])
         G0 = self.game.gains.Gamma[0]
         tr = self.tracking
         quad = 0.5 * np.einsum("ni,ij,nj->n", X0, G0, X0)
         return quad[:, None] + X0 @ tr.beta[0].T + tr.delta[0][None, :]
 
-    def anticipated_cost(self, X0) -> np.ndarray:
+    def anticipated_cost(self, X0, *, agent_types=None) -> np.ndarray:
         """(N,) cost each agent expects when the population mean is exactly x̂."""
-        return self.cost_to_go(X0)[np.arange(len(X0)), self.choice(X0)]
+        return self.cost_to_go(X0, agent_types=agent_types)[np.arange(len(X0)), self.choice(X0)]
 
-    def control(self, k: int, X, choice) -> np.ndarray:
+    def control(self, k: int, X, *, choice, agent_types=None) -> np.ndarray:
         """(N, m) equilibrium control at step k: u = −K_k x − k_k^{choice} (eq:ctr)."""
+        if agent_types is not None:
+            self._types(agent_types, np.shape(X)[0])
         return -X @ self.game.gains.K[k].T - self.tracking.feedforward[k, choice]
 
-    def rollout(self, X0, choice=None) -> tuple[np.ndarray, np.ndarray]:
+    def rollout(self, X0, *, choice=None, agent_types=None) -> tuple[np.ndarray, np.ndarray]:
         """Every agent plays its equilibrium feedback law from X0 (N, n).
 
         Returns:
@@ -79,13 +103,14 @@ class Equilibrium:
         """
         game = self.game
         X0 = game._check_states(X0)
+        self._types(agent_types, X0.shape[0])
         ch = self.choice(X0) if choice is None else np.asarray(choice)
         K, N = game.steps, X0.shape[0]
         X = np.empty((K + 1, N, game.n))
         U = np.empty((K, N, game.m))
         X[0] = X0
         for k in range(K):
-            U[k] = self.control(k, X[k], ch)
+            U[k] = self.control(k, X[k], choice=ch)
             X[k + 1] = game.step(X[k], U[k])
         return X, U
 

@@ -254,7 +254,7 @@ def _three_distribution(out: Path, opt: PaperOptions, X0: np.ndarray) -> dict:
     ref = np.array([float(v) for v in _PAPER_FIG2])
     eq = _closest(eqs, ref)
     choice = eq.choice(X0)
-    X, _ = eq.rollout(X0, choice)
+    X, _ = eq.rollout(X0, choice=choice)
     realized = X.mean(axis=1)
     dev = float(np.max(np.linalg.norm(realized - eq.mean_path, axis=1)))
     scale = float(np.max(np.linalg.norm(eq.mean_path - eq.mean_path[0], axis=1)))
@@ -292,7 +292,7 @@ def _sweep_panels(pre: Preset, name: str, values, X0, paper_splits, fig_label, o
         ref = paper_splits.get(v)
         eq = _closest(eqs, [float(x) for x in ref]) if ref is not None else eqs[0]
         choice = eq.choice(X0)
-        X, _ = eq.rollout(X0, choice)
+        X, _ = eq.rollout(X0, choice=choice)
         changed = None if prev is None else choice != prev
         plots.plot_trajectories(ax, X, choice, game.targets, anticipated=eq.mean_path,
                                 realized=X.mean(axis=1), highlight=changed,
@@ -398,7 +398,7 @@ def _binary(out: Path, opt: PaperOptions) -> dict:
     names = (FIG9, FIG10, FIG11)
     for k, eq in enumerate(eqs_in):
         choice = eq.choice(X_in)
-        X, _ = eq.rollout(X_in, choice)
+        X, _ = eq.rollout(X_in, choice=choice)
         fig, ax = plots.figure(size=(6.6, 5.4))
         plots.plot_trajectories(ax, X, choice, game.targets, anticipated=eq.mean_path,
                                 realized=X.mean(axis=1))
@@ -413,7 +413,7 @@ def _binary(out: Path, opt: PaperOptions) -> dict:
         paths.append(plots.save(fig, out / name))
     eq_o = eqs_out[0]
     choice = eq_o.choice(X_out)
-    X, _ = eq_o.rollout(X_out, choice)
+    X, _ = eq_o.rollout(X_out, choice=choice)
     fig, ax = plots.figure(size=(6.6, 5.4))
     plots.plot_trajectories(ax, X, choice, game.targets, anticipated=eq_o.mean_path,
                             realized=X.mean(axis=1))

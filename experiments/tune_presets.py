@@ -153,7 +153,7 @@ def fig3_family(Ts=(0.6, 0.8, 0.9, 1.0, 1.1, 1.2)) -> list[dict]:
         eq = _closest_eq(game.fixed_points(pop), PAPER_FIG3[4.0])
         X0 = pop.sample(600, np.random.default_rng(0))
         choice = eq.choice(X0)
-        X, _ = eq.rollout(X0, choice)
+        X, _ = eq.rollout(X0, choice=choice)
         miss = float(np.mean(np.linalg.norm(X[-1] - game.targets[choice], axis=1)))
         rows.append(dict(T=T, M_over_r=m_over_r, r=r, M=m_over_r * r, splits=splits, miss=miss))
     return rows

@@ -45,7 +45,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.stats import chi2
 
-__all__ = ["control_maps", "equilibrium_control_bound", "nonuniform_control_bound"]
+__all__ = ["control_bound", "control_maps", "equilibrium_control_bound", "nonuniform_control_bound"]
 
 P_OUTSIDE = 1e-9
 """Probability that one Gaussian initial state lies outside the ellipsoid used for the bound."""
@@ -199,3 +199,15 @@ def equilibrium_control_bound(game, population, n_agents: int, margin: float = 1
         raise TypeError("population must be Empirical, Gaussian or GaussianMixture, got "
                         f"{type(population).__name__}")
     return _finish(bound, margin)
+
+
+def control_bound(game, population, n_agents: int, equilibria, margin: float = 1.5) -> np.ndarray:
+    """(m,) the default action bound of both envs: :func:`equilibrium_control_bound` for a uniform
+    game (``equilibria`` unused), :func:`nonuniform_control_bound` over ``equilibria`` (a sequence, or
+    a callable returning one, called only when needed) for a NonuniformGame (module docstring)."""
+    # Why the mathematics differs: a uniform game's equilibrium controls are affine in (x_0, x̄_0, p_λ, p_j)
+    # (eq:fixpoint), so one bound holds over every split λ; a nonuniform fixed point x̂ is not affine in
+    # anything, so the bound is taken along the equilibria themselves.
+    if hasattr(game, "mean_path_map"):
+        return equilibrium_control_bound(game, population, n_agents, margin)
+    return nonuniform_control_bound(game, population, equilibria() if callable(equilibria) else equilibria, margin)

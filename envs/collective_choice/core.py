@@ -65,17 +65,9 @@ class TypeTable:
             object.__setattr__(self, name, a)
 
     @classmethod
-    def uniform(cls, game) -> TypeTable:
-        """The single type of a uniform :class:`equilibrium.Game`."""
-        return cls(Ad=game.Ad[None], Bd=game.Bd[None], M=np.full((1, game.l), float(game.M)))
-
-    @classmethod
     def from_game(cls, game) -> TypeTable:
-        """The types of a game: one for an :class:`equilibrium.Game`, ``game.Ad``/``Bd``/``M`` stacked over
-        types for an :class:`equilibrium.NonuniformGame`."""
-        if np.ndim(game.Ad) == 3:
-            return cls(Ad=game.Ad, Bd=game.Bd, M=game.M)
-        return cls.uniform(game)
+        """The types of a game (``game.type_arrays``, :mod:`equilibrium.protocol`: one for a Game)."""
+        return cls(*game.type_arrays)
 
     @property
     def n_types(self) -> int:
@@ -162,20 +154,13 @@ class CollectiveChoiceCore:
     def set_agent_types(self, agent_types) -> None:
         """Assign (or re-assign, e.g. at a reset) the (N,) type index of every agent.
 
-        ``None`` is allowed with a single type (the fast uniform path).
+        ``None`` is allowed with a single type; with a single type every agent is of type 0 and the
+        step takes the fast path (one Ad, Bd for the whole population).
         """
         T = self.types.n_types
-        if T == 1 and agent_types is None:
-            self.agent_types = None
-            self._Ad = self.types.Ad[0]
-            self._Bd = self.types.Bd[0]
-            self._rows = None
-            self._M_uniform = bool(np.all(self.types.M[0] == self.types.M[0, 0]))
-            self._M_agents = None
-            return
-        if agent_types is None:
+        if agent_types is None and T > 1:
             raise ValueError(f"agent_types (N,) is required with {T} types")
-        at = np.asarray(agent_types)
+        at = np.zeros(self.n_agents, dtype=np.intp) if agent_types is None else np.asarray(agent_types)
         if at.shape != (self.n_agents,) or not np.issubdtype(at.dtype, np.integer):
             raise ValueError(f"agent_types must be an integer array of shape ({self.n_agents},), "
                              f"got {at.dtype} array of shape {at.shape}")
@@ -184,6 +169,13 @@ class CollectiveChoiceCore:
         at = at.astype(np.intp)
         at.setflags(write=False)
         self.agent_types = at
+        if T == 1:
+            self._Ad = self.types.Ad[0]
+            self._Bd = self.types.Bd[0]
+            self._rows = None
+            self._M_uniform = bool(np.all(self.types.M[0] == self.types.M[0, 0]))
+            self._M_agents = None
+            return
         self._rows = [np.flatnonzero(at == t) for t in range(T)]  # loop over types, not agents
         self._M_uniform = False
         self._M_agents = self.types.M[at]  # (N, l)

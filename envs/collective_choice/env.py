@@ -10,53 +10,14 @@ import numpy as np
 from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
-from equilibrium import Empirical, Equilibrium, Game, Gaussian, GaussianMixture, NonuniformGame
-from equilibrium.presets import DEFAULT_PRESET, PRESETS
-from equilibrium.presets import preset as get_preset
-from equilibrium.presets_nonuniform import NONUNIFORM_PRESETS, nonuniform_preset
+from equilibrium import Empirical, Equilibrium, Game, NonuniformGame
 
-from .bounds import equilibrium_control_bound, nonuniform_control_bound
+from .bounds import control_bound
 from .core import CollectiveChoiceCore
 from .observations import MODES, NEEDS_EQUILIBRIUM, ObservationBuilder, make_space
+from .setup import agent_types_for, proportional_types, resolve_setup, solve_equilibria
 
 __all__ = ["CollectiveChoiceEnv", "proportional_types"]
-
-
-def _same_game(a, b) -> bool:
-    """Same game by value: dynamics, targets, weights, horizon (a Game never equals a NonuniformGame)."""
-    if a is b:
-        return True
-    if type(a) is not type(b):
-        return False
-    return (all(np.array_equal(getattr(a, f), getattr(b, f)) for f in ("A", "B", "targets", "M"))
-            and all(getattr(a, f) == getattr(b, f) for f in ("q", "r", "T", "steps")))
-
-
-def _lookup_preset(name):
-    if not isinstance(name, str):
-        raise TypeError(f"preset must be a preset name (str), got {type(name).__name__}")
-    if name in NONUNIFORM_PRESETS and name not in PRESETS:
-        return nonuniform_preset(name)
-    try:
-        return get_preset(name)
-    except ValueError:
-        raise ValueError(f"unknown preset {name!r}; known presets: {sorted(PRESETS)}, nonuniform presets "
-                         f"(section 5): {sorted(NONUNIFORM_PRESETS)}") from None
-
-
-def proportional_types(weights, n_agents: int) -> np.ndarray:
-    """(N,) type indices in contiguous blocks with counts N·w_θ rounded by largest remainders.
-
-    The default assignment of a NonuniformGame's types to the env's agents: agents 0 … c_0 − 1 are of
-    type 0, the next c_1 of type 1, …, with Σ c_θ = N and |c_θ − N w_θ| < 1.
-    """
-    w = np.asarray(weights, dtype=float)
-    raw = w * n_agents
-    counts = np.floor(raw).astype(int)
-    rest = n_agents - counts.sum()
-    order = np.argsort(-(raw - counts), kind="stable")
-    counts[order[:rest]] += 1
-    return np.repeat(np.arange(w.size), counts)
 
 
 class CollectiveChoiceEnv(ParallelEnv):
@@ -78,86 +39,19 @@ class CollectiveChoiceEnv(ParallelEnv):
                  render_mode: str | None = None, equilibrium: Equilibrium | None = None,
                  clip_actions: bool = True, action_bound=None, agent_types=None, record: bool = False,
                  render_max_agents: int = 2000):
-        eq = equilibrium
-        # ---------------------------------------------------------------- game
-        if game is not None and preset is not None:
-            raise ValueError(f"give either game or preset, not both (got game={game!r}, preset={preset!r})")
-        if game is not None and not isinstance(game, Game | NonuniformGame):
-            raise TypeError(f"game must be an equilibrium.Game or equilibrium.NonuniformGame, got "
-                            f"{type(game).__name__}")
-        if eq is not None and not isinstance(eq, Equilibrium):
-            raise TypeError(f"equilibrium must be an equilibrium.Equilibrium, got {type(eq).__name__}")
-        pre = None
-        if game is None:
-            if eq is not None and preset is None:
-                game = eq.game
-            else:
-                pre = _lookup_preset(DEFAULT_PRESET if preset is None else preset)
-                game = pre.game()
-        if eq is not None and not _same_game(eq.game, game):
-            raise ValueError("equilibrium was computed for a different game than the one given "
-                             "(compare A, B, targets, q, r, M, T, steps)")
-        nonuniform = isinstance(game, NonuniformGame)
-        # ---------------------------------------------------------------- population
-        if population is None:
-            if eq is not None:
-                population = eq.population
-            elif pre is not None:
-                population = pre.population()
-            else:
-                raise ValueError("population is required with a custom game (e.g. equilibrium.Gaussian(mean, cov) "
-                                 "or equilibrium.Empirical(X0))")
-        if not isinstance(population, Empirical | Gaussian | GaussianMixture):
-            raise TypeError("population must be equilibrium.Empirical, Gaussian or GaussianMixture, got "
-                            f"{type(population).__name__}")
-        if population.n != game.n:
-            raise ValueError(f"population has state dimension {population.n}, the game has n = {game.n}")
-        # ---------------------------------------------------------------- n_agents
-        if n_agents is not None and (isinstance(n_agents, bool) or not isinstance(n_agents, int | np.integer)
-                                     or n_agents < 1):
-            raise ValueError(f"n_agents must be an integer >= 1, got {n_agents!r}")
-        if isinstance(population, Empirical):
-            if n_agents is not None and n_agents != population.size:
-                raise ValueError(f"n_agents = {n_agents} but the Empirical population holds {population.size} "
-                                 "agents; Empirical(X0) starts agent i at X0[i], so n_agents must equal len(X0)")
-            n_agents = population.size
-        elif n_agents is None:
-            if pre is None:
-                raise ValueError("n_agents is required unless the game comes from a preset or the population "
-                                 "is Empirical")
-            n_agents = pre.n_agents
-        n_agents = int(n_agents)
+        setup = resolve_setup(n_agents, game=game, preset=preset, population=population, equilibrium=equilibrium)
+        game, population, n_agents, eq = setup.game, setup.population, setup.n_agents, setup.equilibrium
         # ---------------------------------------------------------------- agent types (section 5)
-        self._sample_types = False
-        if not nonuniform:
-            if agent_types is not None:
-                raise ValueError("agent_types needs an equilibrium.NonuniformGame (per-type A, B, M of section 5); "
-                                 f"the game is a uniform {type(game).__name__}")
-            types = None
-        elif isinstance(agent_types, str):
+        self._sample_types = isinstance(agent_types, str)
+        if self._sample_types:
             if agent_types != "sample":
                 raise ValueError(f"agent_types must be None, an (N,) integer array or 'sample', got {agent_types!r}")
             if isinstance(population, Empirical):
                 raise ValueError("agent_types='sample' redraws the types at every reset, which an Empirical "
                                  "population (fixed agents) does not allow; give its (N,) agent_types")
-            self._sample_types = True
             types = proportional_types(game.weights, n_agents)  # replaced at every reset
-        elif agent_types is None:
-            eq_types = getattr(eq, "agent_types", None)
-            if eq_types is not None and eq_types.size == n_agents:
-                types = np.asarray(eq_types)
-            elif game.n_types == 1:
-                types = np.zeros(n_agents, dtype=int)
-            elif isinstance(population, Empirical):
-                raise ValueError(f"agent_types (N,) is required for an Empirical population of a game with "
-                                 f"{game.n_types} types")
-            else:
-                types = proportional_types(game.weights, n_agents)
         else:
-            types = game.check_agent_types(agent_types, n_agents)
-            eq_types = getattr(eq, "agent_types", None)
-            if eq_types is not None and not np.array_equal(eq_types, types):
-                raise ValueError("agent_types differ from those of the (Empirical) equilibrium given")
+            types = agent_types_for(setup, agent_types, default=lambda g, N: proportional_types(g.weights, N))
         # ---------------------------------------------------------------- options
         if observation not in MODES:
             raise ValueError(f"observation must be one of {MODES}, got {observation!r}")
@@ -174,10 +68,9 @@ class CollectiveChoiceEnv(ParallelEnv):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}, "
                              f"got {render_mode!r}")
-        fp_types = types if isinstance(population, Empirical) else None
         found = None
         if eq is None and observation in NEEDS_EQUILIBRIUM:
-            found = game.fixed_points(population, fp_types) if nonuniform else game.fixed_points(population)
+            found = solve_equilibria(game, population, agent_types=types)
             eq = found[0]
         self.game = game
         self.population = population
@@ -190,12 +83,12 @@ class CollectiveChoiceEnv(ParallelEnv):
         self.render_max_agents = int(render_max_agents)
         # ---------------------------------------------------------------- spaces
         if action_bound is None:
-            if nonuniform:
-                if found is None:
-                    found = game.fixed_points(population, fp_types, allow_empty=eq is not None)
-                bound = nonuniform_control_bound(game, population, list(found) + ([eq] if eq is not None else []))
-            else:
-                bound = equilibrium_control_bound(game, population, n_agents)
+            def equilibria():  # only a nonuniform game's bound needs them (bounds.control_bound)
+                eqs = found if found is not None else solve_equilibria(game, population, agent_types=types,
+                                                                       allow_empty=eq is not None)
+                return [*eqs, *([eq] if eq is not None else [])]
+
+            bound = control_bound(game, population, n_agents, equilibria)
         else:
             bound = np.broadcast_to(np.asarray(action_bound, dtype=np.float64), (game.m,)).copy()
             if not np.all(np.isfinite(bound)) or np.any(bound <= 0):
@@ -213,9 +106,8 @@ class CollectiveChoiceEnv(ParallelEnv):
         self._act_spaces: dict[str, spaces.Box] = {}
         self.agents: list[str] = []
         # ---------------------------------------------------------------- simulation
-        self.nonuniform = nonuniform
         self.core = CollectiveChoiceCore(game, n_agents, agent_types=types, record=record, check=False)
-        n_onehot = game.n_types if nonuniform and game.n_types > 1 else 0
+        n_onehot = game.n_types if game.n_types > 1 else 0
         self._obs = ObservationBuilder(observation, game.n, game.l, game.steps, dtype,
                                        split=None if eq is None else eq.split,
                                        anticipated=None if eq is None else eq.mean_path, n_types=n_onehot)
@@ -304,10 +196,8 @@ class CollectiveChoiceEnv(ParallelEnv):
         self._all_false = dict.fromkeys(self.agents, False)
         if self.equilibrium is None:
             self._choice = None
-        elif self.nonuniform:
-            self._choice = self.equilibrium.choice(X, self.core.agent_types)
         else:
-            self._choice = self.equilibrium.choice(X)
+            self._choice = self.equilibrium.choice(X, agent_types=self.core.agent_types)
         self._choice_list = None if self._choice is None else self._choice.tolist()
         obs = self._obs.build(X, 0, self.core.mean)
         observations = dict(zip(self.agents, obs, strict=True))
@@ -404,8 +294,8 @@ class CollectiveChoiceEnv(ParallelEnv):
 
     @property
     def agent_types(self) -> np.ndarray | None:
-        """(N,) the agents' type indices (NonuniformGame), None for a uniform game."""
-        return self.core.agent_types if self.nonuniform else None
+        """(N,) the agents' type indices (all 0 in a one-type game)."""
+        return self.core.agent_types
 
     def equilibrium_controls(self) -> np.ndarray:
         """(N, m) the equilibrium feedback u_k = −K_k x_k − k_k^j at the current states (eq:ctr)."""
@@ -413,9 +303,8 @@ class CollectiveChoiceEnv(ParallelEnv):
             raise RuntimeError("no equilibrium: pass equilibrium=... to the constructor")
         if not self.agents:
             raise RuntimeError("no live agents: call reset() first (or the episode has ended)")
-        if self.nonuniform:
-            return self.equilibrium.control(self.core.k, self.core.X, self._choice, self.core.agent_types)
-        return self.equilibrium.control(self.core.k, self.core.X, self._choice)
+        return self.equilibrium.control(self.core.k, self.core.X, choice=self._choice,
+                                        agent_types=self.core.agent_types)
 
     def equilibrium_actions(self) -> dict:
         """The equilibrium controls as an actions dict {agent: (m,) array of the space's dtype}.

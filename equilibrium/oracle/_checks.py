@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..nonuniform import NonuniformGame
+from ..protocol import check_same_game
 
 
 def _check_n_agents(n_agents) -> int:
@@ -28,31 +28,7 @@ def _check_equilibrium(game, eq) -> None:
     eg = getattr(eq, "game", None)
     if eg is None or not hasattr(eq, "rollout"):
         raise TypeError(f"eq must be an Equilibrium, got {type(eq).__name__}")
-    if eg is game:
-        return
-    if isinstance(game, NonuniformGame) or isinstance(eg, NonuniformGame):
-        if not (isinstance(game, NonuniformGame) and isinstance(eg, NonuniformGame)):
-            raise TypeError(f"eq was computed for a {type(eg).__name__}, the game given is a {type(game).__name__}")
-        same = (eg.steps == game.steps and eg.A.shape == game.A.shape and eg.B.shape == game.B.shape
-                and eg.targets.shape == game.targets.shape and np.array_equal(eg.A, game.A)
-                and np.array_equal(eg.B, game.B) and np.array_equal(eg.targets, game.targets)
-                and np.array_equal(eg.M, game.M) and (eg.q, eg.r, eg.T) == (game.q, game.r, game.T))
-        if not same:
-            raise ValueError("eq was computed for a different game than the one given "
-                             f"(eq.game: types={eg.n_types}, n={eg.n}, l={eg.l}, q={eg.q}, r={eg.r}, "
-                             f"M={eg.M.tolist()}, T={eg.T}, steps={eg.steps}; game: types={game.n_types}, n={game.n}, "
-                             f"l={game.l}, "
-                             f"q={game.q}, r={game.r}, M={game.M.tolist()}, T={game.T}, steps={game.steps})")
-        return
-    same = (eg.steps == game.steps and eg.A.shape == game.A.shape and eg.B.shape == game.B.shape
-            and eg.targets.shape == game.targets.shape and np.array_equal(eg.A, game.A)
-            and np.array_equal(eg.B, game.B) and np.array_equal(eg.targets, game.targets)
-            and (eg.q, eg.r, eg.M, eg.T) == (game.q, game.r, game.M, game.T))
-    if not same:
-        raise ValueError("eq was computed for a different game than the one given "
-                         f"(eq.game: n={eg.n}, l={eg.l}, q={eg.q}, r={eg.r}, M={eg.M}, T={eg.T}, "
-                         f"steps={eg.steps}; game: n={game.n}, l={game.l}, q={game.q}, r={game.r}, "
-                         f"M={game.M}, T={game.T}, steps={game.steps})")
+    check_same_game(game, eg, what="eq")
 
 
 def _check_trajectory_nonuniform(game, X, U) -> tuple[np.ndarray, np.ndarray]:

@@ -75,14 +75,12 @@ def interim_exploitability(game, eq, x0, n_agents: int, *, agent_types=None, pop
     if isinstance(game, NonuniformGame):
         return _interim_nonuniform(game, eq, x0, n_agents, agent_types, population, others_mean,
                                    return_trajectories)
-    if agent_types is not None:
-        raise ValueError("agent_types is only for a NonuniformGame (section 5); a uniform Game has one type, "
-                         f"got agent_types={agent_types!r}")
     _check_equilibrium(game, eq)
     N = _check_n_agents(n_agents)
     if N < 2:
         raise ValueError(f"n_agents must be >= 2 for the interim setting (agent i plus others), got {N}")
     x0 = np.atleast_2d(game._check_states(np.atleast_2d(np.asarray(x0, dtype=float)), "x0"))
+    game.check_agent_types(agent_types, x0.shape[0])  # a uniform Game: None or all 0 (equilibrium.protocol)
     K = game.steps
     if others_mean is not None:
         mpath = np.asarray(others_mean, dtype=float)

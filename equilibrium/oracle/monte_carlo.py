@@ -57,31 +57,23 @@ def interim_monte_carlo(game, eq, x0, n_agents: int, rng: np.random.Generator, *
     pop = eq.population if population is None else population
     if not hasattr(pop, "sample"):
         raise TypeError(f"population must have a sample(size, rng) method, got {type(pop).__name__}")
-    nonuniform = isinstance(game, NonuniformGame)
-    if not nonuniform and agent_types is not None:
-        raise ValueError("agent_types is only for a NonuniformGame (section 5); a uniform Game has one type, "
-                         f"got agent_types={agent_types!r}")
-    kw = {"agent_types": agent_types} if nonuniform else {}
     res = interim_exploitability(game, eq, x0, N, population=population, others_mean=others_mean,
-                                 return_trajectories=True, **kw)
+                                 return_trajectories=True, agent_types=agent_types)
     x0 = res.best_response_states[0]
-    own = {"agent_types": res.agent_types} if nonuniform else {}
-    Xe, Ue = eq.rollout(x0, **own)
+    Xe, Ue = eq.rollout(x0, agent_types=res.agent_types)
+    nonuniform = isinstance(game, NonuniformGame)  # only then are the others' types drawn (rng stream)
     plans = [(Xe, Ue), (res.best_response_states, res.best_response_controls)]
     P = x0.shape[0]
     costs = np.empty((2, samples, P))
     for s in range(samples):
-        if nonuniform:
-            types_o = rng.choice(game.n_types, size=N - 1, p=game.weights)
-            Xo, _ = eq.rollout(pop.sample(N - 1, rng), agent_types=types_o)
-        else:
-            Xo, _ = eq.rollout(pop.sample(N - 1, rng))
+        types_o = rng.choice(game.n_types, size=N - 1, p=game.weights) if nonuniform else None
+        Xo, _ = eq.rollout(pop.sample(N - 1, rng), agent_types=types_o)
         S = Xo.sum(axis=1)
         for a, (Xp, Up) in enumerate(plans):
             for p in range(P):
                 mean = (S + Xp[:, p]) / N
-                ty = {"agent_types": res.agent_types[p:p + 1]} if nonuniform else {}
-                parts = game.cost_parts(Xp[:, p:p + 1], Up[:, p:p + 1], mean=mean, **ty)
+                own = None if res.agent_types is None else res.agent_types[p:p + 1]
+                parts = game.cost_parts(Xp[:, p:p + 1], Up[:, p:p + 1], mean=mean, agent_types=own)
                 costs[a, s, p] = parts["social"][0] + parts["control"][0] + parts["terminal"][0]
     gain = costs[0] - costs[1]
     se = np.sqrt(samples)

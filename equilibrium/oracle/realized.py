@@ -76,14 +76,11 @@ def best_responses(game, eq=None, X0=None, *, trajectories=None, agents=None, ag
     if isinstance(game, NonuniformGame):
         return _best_responses_nonuniform(game, eq, X0, trajectories, agents, agent_types, return_trajectories,
                                           int(chunk_size))
-    if agent_types is not None:
-        raise ValueError("agent_types is only for a NonuniformGame (section 5); a uniform Game has one type, "
-                         f"got agent_types={agent_types!r}")
     if eq is not None:
         N = X0.shape[0]
         choice = eq.choice(X0)
         if N <= chunk_size:
-            Xf, Uf = eq.rollout(X0, choice)
+            Xf, Uf = eq.rollout(X0, choice=choice)
             xbar = Xf.mean(axis=1)
 
             def block(idx):
@@ -95,7 +92,7 @@ def best_responses(game, eq=None, X0=None, *, trajectories=None, agents=None, ag
             xbar = Phi @ X0.mean(axis=0) + np.einsum("j,kji->ki", counts / N, g)
 
             def block(idx):
-                return eq.rollout(X0[idx], choice[idx])
+                return eq.rollout(X0[idx], choice=choice[idx])
         source = "equilibrium feedback laws (eq:ctr)"
     else:
         if X0 is not None:
@@ -112,6 +109,7 @@ def best_responses(game, eq=None, X0=None, *, trajectories=None, agents=None, ag
             return Xc, Uc
         source = "given trajectories"
     agents = _check_agents(agents, N)
+    game.check_agent_types(agent_types, N)  # a uniform Game: None or all 0 (equilibrium.protocol)
     dg = deviation_gains(game, N)
     A = agents.size
     eq_cost = np.empty(A)
@@ -142,9 +140,9 @@ def _best_responses_nonuniform(game, eq, X0, trajectories, agents, agent_types, 
     if eq is not None:
         N = X0.shape[0]
         a = eq._types(agent_types, N)
-        choice = eq.choice(X0, a)
+        choice = eq.choice(X0, agent_types=a)
         if N <= chunk_size:
-            Xf, Uf = eq.rollout(X0, choice, a)
+            Xf, Uf = eq.rollout(X0, choice=choice, agent_types=a)
             xbar = Xf.mean(axis=1)
 
             def block(idx):
@@ -160,7 +158,7 @@ def _best_responses_nonuniform(game, eq, X0, trajectories, agents, agent_types, 
             xbar = (np.einsum("ckab,cb->ka", Phi, S0) + np.einsum("c,cka->ka", counts, off)) / N
 
             def block(idx):
-                return eq.rollout(X0[idx], choice[idx], a[idx])
+                return eq.rollout(X0[idx], choice=choice[idx], agent_types=a[idx])
         source = "per-type equilibrium feedback laws (eq:ctrinit)"
     else:
         if X0 is not None:

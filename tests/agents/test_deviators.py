@@ -53,7 +53,7 @@ def test_save_load_identical_actions(ppo, tmp_path):
         obs.append(o)
         o, *_ = env.step(env.action_space.sample())
     obs = np.stack(obs)
-    np.testing.assert_array_equal(back.predict(obs), ppo.predict(obs))
+    np.testing.assert_array_equal(back.predict(obs)[0], ppo.predict(obs)[0])
     np.testing.assert_array_equal(back.vecnorm.obs_rms.mean, ppo.vecnorm.obs_rms.mean)
 
 
@@ -110,7 +110,7 @@ def test_policy_deviation_against_manual_joint_rollout():
     X0 = base._episode["X"][0]
     eq = base.equilibrium
     X, U = eq.rollout(X0)
-    Xd, Ud = NoSocialPolicy(game).rollout(game, X0[d:d + 1])
+    Xd, Ud = NoSocialPolicy(game).rollout(X0[d:d + 1], game=game)
     X, U = X.copy(), U.copy()
     X[:, d], U[:, d] = Xd[:, 0], Ud[:, 0]
     J = game.cost(X, U)[d]

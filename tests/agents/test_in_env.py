@@ -55,6 +55,6 @@ def test_baselines_through_dicts_match_rollout(setup):
     for make in (lambda: NoSocialPolicy(game), lambda: MajorityPolicy(game),
                  lambda: RandomPolicy(game, -b, b, seed=3)):
         Xe, Ue, _ = rollout_env(make(), env)
-        Xr, Ur = make().rollout(game, X0)
+        Xr, Ur = make().rollout(X0, game=game)
         np.testing.assert_allclose(Xe, Xr, rtol=0, atol=1e-9)
         np.testing.assert_allclose(Ue, Ur, rtol=0, atol=1e-12)

@@ -47,7 +47,7 @@ def open_loop_lqr(game: Game, x0: np.ndarray, target: np.ndarray):
 def test_mfg_rollout_matches_equilibrium(setup):
     game, X0, eq = setup
     X, U = eq.rollout(X0)
-    X2, U2 = MFGPolicy(eq).rollout(game, X0)
+    X2, U2 = MFGPolicy(eq).rollout(X0, game=game)
     np.testing.assert_allclose(X2, X, rtol=0, atol=1e-12)
     np.testing.assert_allclose(U2, U, rtol=0, atol=1e-12)
 
@@ -66,13 +66,13 @@ def test_mfg_choice_remembered_and_fallback_on_path(setup):
 
 def test_no_social_equals_open_loop_lqr(setup):
     game, X0, _ = setup
-    _, Up = NoSocialPolicy(game).rollout(game, X0)
+    _, Up = NoSocialPolicy(game).rollout(X0, game=game)
     for i in range(X0.shape[0]):
         sols = [open_loop_lqr(game, X0[i], p) for p in game.targets]
         j = int(np.argmin([c for _, c in sols]))
         np.testing.assert_allclose(Up[:, i], sols[j][0], rtol=1e-8, atol=1e-8)
     # and it ignores the others: the same agent alone gets the same controls
-    _, U1 = NoSocialPolicy(game).rollout(game, X0[:1])
+    _, U1 = NoSocialPolicy(game).rollout(X0[:1], game=game)
     np.testing.assert_allclose(U1[:, 0], Up[:, 0], rtol=0, atol=1e-12)
 
 
@@ -80,13 +80,13 @@ def test_majority_heads_for_the_crowd(setup):
     game = setup[0]
     # three agents nearer p_2 = (20, 0), one nearer p_1 = (-20, 0): everybody goes to p_2
     X0 = np.array([[5.0, 1.0], [3.0, -2.0], [8.0, 0.0], [-6.0, 0.0]])
-    X, U = MajorityPolicy(game).rollout(game, X0)
+    X, U = MajorityPolicy(game).rollout(X0, game=game)
     for i in range(4):
         u_ref, _ = open_loop_lqr(game, X0[i], game.targets[1])
         np.testing.assert_allclose(U[:, i], u_ref, rtol=1e-8, atol=1e-8)
     assert np.all(np.argmin(game.terminal_distance2(X[-1]), axis=1) == 1)
     # the other way round
-    X, _ = MajorityPolicy(game).rollout(game, -X0)
+    X, _ = MajorityPolicy(game).rollout(-X0, game=game)
     assert np.all(np.argmin(game.terminal_distance2(X[-1]), axis=1) == 0)
 
 
@@ -113,7 +113,7 @@ def test_dict_adapter_and_predict(setup):
     names = [f"agent_{i}" for i in range(len(X0))]
     acts = pol({a: obs[i] for i, a in enumerate(names)})
     assert list(acts) == names
-    np.testing.assert_allclose(np.stack([acts[a] for a in names]), eq.control(0, X0, eq.choice(X0)), atol=1e-12)
+    np.testing.assert_allclose(np.stack([acts[a] for a in names]), eq.control(0, X0, choice=eq.choice(X0)), atol=1e-12)
     # SB3-style predict: one observation and a batch of rows at different steps
     X, _ = eq.rollout(X0)
     single, state = pol.predict(layout.encode(3, X[3])[0])
@@ -122,14 +122,14 @@ def test_dict_adapter_and_predict(setup):
     pol2 = MFGPolicy(eq, layout=layout)
     got, _ = pol2.predict(rows)
     ks = [0, 4, 9, 0, 2, 7, 1, 1, 3, 5, 6, 8]
-    want = np.stack([eq.control(k, X[k][i:i + 1], eq.choice(X0)[i:i + 1])[0] for i, k in enumerate(ks)])
+    want = np.stack([eq.control(k, X[k][i:i + 1], choice=eq.choice(X0)[i:i + 1])[0] for i, k in enumerate(ks)])
     np.testing.assert_allclose(got, want, atol=1e-9)
 
 
 def test_action_clipping_and_errors(setup):
     game, X0, eq = setup
     pol = MFGPolicy(eq, action_low=-1.0, action_high=1.0)
-    _, U = pol.rollout(game, X0)
+    _, U = pol.rollout(X0, game=game)
     assert np.all(np.abs(U) <= 1.0)
     with pytest.raises(ValueError, match="observations must have shape"):
         MFGPolicy(eq).act(np.zeros((3, 7)))

@@ -19,7 +19,7 @@ def _setup(name):
     X0 = p.population().sample(N, rng)
     idx = (np.arange(N) % 3 == 0).astype(np.int64)  # 10 agents of type 1, 20 of type 0 (different M)
     rng.shuffle(idx)
-    eqs = game.fixed_points(Empirical(X0), idx)
+    eqs = game.fixed_points(Empirical(X0), agent_types=idx)
     eq = max(eqs, key=lambda e: int(np.count_nonzero(e.split)))  # one that uses the most targets
     return p, game, X0, idx, eq
 
@@ -32,7 +32,7 @@ def setup(request):
 def _independent_rollout(game, eq, X0, idx):
     """Agent-by-agent reference: each agent's own type's Riccati/tracking arrays, its own Ad, Bd."""
     tr = eq.tracking
-    V = np.stack([game.cost_to_go(X0[i:i + 1], eq.mean_path, idx[i:i + 1])[0] for i in range(len(X0))])
+    V = np.stack([game.cost_to_go(X0[i:i + 1], eq.mean_path, agent_types=idx[i:i + 1])[0] for i in range(len(X0))])
     ch = np.argmin(V, axis=1)
     K = game.steps
     X = np.empty((K + 1, *X0.shape))
@@ -65,12 +65,12 @@ def test_policy_rollout_equals_equilibrium_rollout(setup):
     _p, game, X0, idx, eq = setup
     Xr, Ur = eq.rollout(X0, agent_types=idx)
     for pol in (MFGPolicy(eq), MFGPolicy(eq, agent_types=idx)):  # types from eq / given
-        X, U = pol.rollout(game, X0)
+        X, U = pol.rollout(X0, game=game)
         np.testing.assert_array_equal(X, Xr)
         np.testing.assert_array_equal(U, Ur)
     # other types (a permutation): the policy follows the types it is given, not the equilibrium's
     perm = idx[::-1].copy()
-    X, _ = MFGPolicy(eq, agent_types=perm).rollout(game, X0)
+    X, _ = MFGPolicy(eq, agent_types=perm).rollout(X0, game=game)
     np.testing.assert_allclose(X, _independent_rollout(game, eq, X0, perm), rtol=0, atol=1e-10)
     assert not np.allclose(X, Xr)
 
@@ -91,7 +91,7 @@ def test_types_decoded_from_one_hot_gaussian_env():
         Xr, _ = eq.rollout(X[0], agent_types=idx)
         np.testing.assert_allclose(X, Xr, rtol=0, atol=1e-12)
     with pytest.raises(ValueError, match="agent_types"):
-        MFGPolicy(eq).rollout(game, X[0])  # two types, none known
+        MFGPolicy(eq).rollout(X[0], game=game)  # two types, none known
 
 
 def test_mid_episode_rows_and_per_row_steps(setup):
@@ -103,7 +103,8 @@ def test_mid_episode_rows_and_per_row_steps(setup):
     Xk = Xr[ks, rows]
     # k = 0 cost-to-go of the policy (backward recursion of track) equals the closed form of the game
     pol = MFGPolicy(eq, agent_types=idx)
-    np.testing.assert_allclose(pol.values(0, X0), game.cost_to_go(X0, eq.mean_path, idx), rtol=1e-9, atol=1e-9)
+    np.testing.assert_allclose(pol.values(0, X0), game.cost_to_go(X0, eq.mean_path, agent_types=idx),
+                               rtol=1e-9, atol=1e-9)
     # a policy created mid-episode: the dynamic-programming fallback recovers the start choices on-path
     U = pol.control(ks, Xk)
     np.testing.assert_allclose(U, Ur[ks, rows], rtol=0, atol=1e-10)

@@ -45,7 +45,7 @@ def test_shared_end_to_end(learner, tmp_path):
     br = best_responses(env.unwrapped.game, trajectories=(X, U))
     np.testing.assert_allclose(br.equilibrium_cost, -R.sum(axis=0), rtol=1e-9)
     # the Policy's own rollout (Game.step, float32 observations encoded by the layout) is the env's
-    Xr, _Ur = learner.policy(env).rollout(env.unwrapped.game, X0)
+    Xr, _Ur = learner.policy(env).rollout(X0, game=env.unwrapped.game)
     np.testing.assert_allclose(Xr, X, rtol=0, atol=1e-9)
 
 

@@ -8,7 +8,6 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 from agents.deviators import DeviationTask, Deviator, ResidualAction, evaluate_deviator, train_deviator
-from agents.policies import MFGPolicy
 from agents.target_options import TargetOptions, option_costs, switching_ceiling
 from envs.deviation import CollectiveChoiceDeviationEnv
 
@@ -35,7 +34,6 @@ def test_option_cost_matches_an_independent_simulation():
     base = _env()
     env = TargetOptions(base)
     game, eq = base.game, base.equilibrium
-    mfg = MFGPolicy(eq)
     for seed in range(4):
         env.reset(seed=seed)
         d, X = base.deviator, base.trajectories[0]
@@ -45,7 +43,7 @@ def test_option_cost_matches_an_independent_simulation():
             x = X[0, d].copy()
             Xd, Ud = [x], []
             for k in range(game.steps):
-                u = -mfg.gains[k] @ x - mfg.feedforward[k, j]
+                u = -game.gains.K[k] @ x - eq.tracking.feedforward[k, j]
                 u = np.clip(u / base.action_scale, -1, 1) * base.action_scale
                 x = game.Ad @ x + game.Bd @ u
                 Xd.append(x)
@@ -152,7 +150,7 @@ def test_ppo_options_trains_end_to_end_and_round_trips(tmp_path):
     env = TASK.make_env()
     assert isinstance(env, TargetOptions)
     obs = np.stack([env.reset(seed=s)[0] for s in range(8)])
-    np.testing.assert_array_equal(back.predict(obs), dev.predict(obs))
+    np.testing.assert_array_equal(back.predict(obs)[0], dev.predict(obs)[0])
 
 
 def test_ppo_options_learns_to_switch_at_n2():

@@ -365,7 +365,7 @@ def test_aec_nan_action_raises():
     (dict(action_bound=-1.0), ValueError, "action_bound"),
     (dict(action_bound=[1.0, np.inf]), ValueError, "action_bound"),
     (dict(equilibrium="eq"), TypeError, "equilibrium must be"),
-    (dict(agent_types=np.zeros(5, int)), ValueError, "agent_types needs an equilibrium.NonuniformGame"),
+    (dict(n_agents=5, agent_types=np.ones(5, int)), ValueError, "a uniform Game has the single type 0"),
 ])
 def test_constructor_errors(kwargs, exc, match):
     with pytest.raises(exc, match=match):

@@ -42,7 +42,7 @@ def test_preset_by_name_and_defaults():
     assert env.observation_space("agent_0").shape == (1 + 1 + 2,)  # x, τ, one-hot of 2 types
     np.testing.assert_array_equal(obs["agent_0"][2:], [1, 0])
     np.testing.assert_array_equal(obs["agent_9"][2:], [0, 1])
-    assert cc.parallel_env(n_agents=3).agent_types is None
+    np.testing.assert_array_equal(cc.parallel_env(n_agents=3).agent_types, [0, 0, 0])  # one type
 
 
 def test_proportional_types_counts():
@@ -61,7 +61,7 @@ def test_rollout_reproduced_empirical_with_types(scalar):
     X0 = p.population().sample(N, rng)
     at = rng.integers(0, 2, size=N)
     pop = Empirical(X0)
-    eqs = game.fixed_points(pop, at)
+    eqs = game.fixed_points(pop, agent_types=at)
     for eq in eqs:
         env = cc.parallel_env(game=game, population=pop, agent_types=at, equilibrium=eq, dtype=np.float64,
                               observation="full")

@@ -204,9 +204,11 @@ def test_others_given_policy():
 
     class OpenLoop:
         def __init__(self, game, seed):
+            self.game = game
             self.U = np.random.default_rng(seed).normal(size=(game.steps, 8, game.m))
 
-        def rollout(self, game, X0):
+        def rollout(self, X0, *, game=None, agent_types=None):
+            game = self.game if game is None else game
             X = np.empty((game.steps + 1, X0.shape[0], game.n))
             X[0] = X0
             for k in range(game.steps):
@@ -218,7 +220,7 @@ def test_others_given_policy():
     others = OpenLoop(game, 0)
     env = CollectiveChoiceDeviationEnv(n_agents=8, game=game, population=pop, others=others, action_scale=50.0)
     X0 = pop.sample(8, np.random.default_rng(3))
-    X, U = others.rollout(game, X0)
+    X, U = others.rollout(X0, game=game)
     _, info0 = env.reset(seed=0, options={"X0": X0, "deviator": 2})
     assert info0["equilibrium_cost"] == pytest.approx(game.cost(X, U)[2], rel=1e-12)
     _, info, _, _ = play(env, policy=lambda b: b.equilibrium_action())

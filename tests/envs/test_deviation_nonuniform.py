@@ -150,9 +150,9 @@ def test_default_action_scale_covers_the_equilibrium_controls():
 
 def test_validation_nonuniform():
     p = preset("scalar_binary")
-    with pytest.raises(ValueError, match="only for a NonuniformGame"):
+    with pytest.raises(ValueError, match="a uniform Game has the single type 0"):
         CollectiveChoiceDeviationEnv(n_agents=5, game=p.game(steps=10), population=p.population(),
-                                     agent_types=np.zeros(5, dtype=int))
+                                     agent_types=np.ones(5, dtype=int))
     game = two_type_game(steps=10)
     X0 = np.random.default_rng(0).normal(size=(5, 2))
     with pytest.raises(ValueError, match=r"agent_types \(N,\) is required"):
@@ -181,9 +181,9 @@ def test_others_policy_with_agent_types():
     class Others:
         calls = 0
 
-        def rollout(self, g, X0, agent_types=None):
+        def rollout(self, X0, *, agent_types=None):
             Others.calls += 1
-            assert g is game and agent_types.shape == (6,)
+            assert agent_types.shape == (6,)
             return env.equilibrium.rollout(X0, agent_types=agent_types)
 
     env2 = CollectiveChoiceDeviationEnv(n_agents=6, game=game, population=pop, equilibrium=env.equilibrium,

@@ -105,7 +105,7 @@ def test_control_and_tracking_agree_with_the_recursions(game, gaussian_eqs):
     a = np.array([0, 1, 0, 1, 1, 0])
     ch = np.array([0, 0, 1, 1, 0, 1])
     k = 7
-    U = eq.control(k, X, ch, agent_types=a)
+    U = eq.control(k, X, choice=ch, agent_types=a)
     Qd = game.q * game.dt
     for i in range(6):
         gains = game.type_gains(a[i], ch[i])
