@@ -38,6 +38,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from envs.collective_choice.observations import field_slices
 from equilibrium import Game, NonuniformGame
 
 __all__ = [
@@ -117,19 +118,14 @@ class ObservationLayout:
 
     @classmethod
     def for_mode(cls, mode: str, n: int, l: int, steps: int, n_types: int = 0) -> ObservationLayout:
-        """The layout of an observation mode of ``collective_choice_v0`` (and the deviation env).
-
-        ``local`` (x, τ); ``mean`` (x, τ, x̄); ``paper`` (x, τ, z, λ); ``full`` (x, τ, x̄, z, λ, x̂);
-        followed by ``n_types`` one-hot entries of the agent's type (nonuniform games, T > 1).
-        """
-        sizes = {"local": n + 1, "mean": 2 * n + 1, "paper": 2 * n + l + 1, "full": 4 * n + l + 1}
-        if mode not in sizes:
-            raise ValueError(f"mode must be one of {sorted(sizes)}, got {mode!r}")
-        mean_start = n + 1 if mode in ("mean", "full") else None
-        if n_types:
-            return cls(n=n, steps=steps, state_start=0, time_index=n, mean_start=mean_start,
-                       size=sizes[mode] + n_types, n_types=n_types, type_start=sizes[mode])
-        return cls(n=n, steps=steps, state_start=0, time_index=n, mean_start=mean_start, size=sizes[mode])
+        """The layout of an observation mode of ``collective_choice_v0`` and the deviation env (the
+        table ``envs.collective_choice.observations.LAYOUTS``), with ``n_types`` one-hot entries of the
+        agent's type appended (nonuniform games, T > 1)."""
+        sl = field_slices(mode, n, l, n_types)
+        return cls(n=n, steps=steps, state_start=sl["x"].start, time_index=sl["tau"].start,
+                   mean_start=sl["mean"].start if "mean" in sl else None,
+                   size=max(s.stop for s in sl.values()), n_types=n_types,
+                   type_start=sl["types"].start if n_types else None)
 
     @classmethod
     def from_env(cls, env) -> ObservationLayout:

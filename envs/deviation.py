@@ -165,17 +165,13 @@ from equilibrium import Empirical, Equilibrium, Game, NonuniformGame, best_respo
 
 from .collective_choice.bounds import control_bound
 from .collective_choice.core import CollectiveChoiceCore, TypeTable
+from .collective_choice.observations import LAYOUTS, field_slices, observation_bounds
 from .collective_choice.setup import agent_types_for, resolve_setup, select, solve_equilibria
 
 __all__ = ["ENV_ID", "MODES", "CollectiveChoiceDeviationEnv"]
 
 ENV_ID = "collective_choice/Deviation-v0"
-MODES = ("local", "mean", "paper", "full", "target")
-
-
-def _obs_size(mode: str, n: int, l: int) -> int:
-    return {"local": n + 1, "mean": 2 * n + 1, "paper": 2 * n + l + 1, "full": 4 * n + l + 1,
-            "target": 2 * n + l + 1}[mode]
+MODES = tuple(LAYOUTS)  # local, mean, paper, full, target
 
 
 class CollectiveChoiceDeviationEnv(gym.Env):
@@ -251,15 +247,8 @@ class CollectiveChoiceDeviationEnv(gym.Env):
         self.action_scale = np.asarray(scale, dtype=np.float64)
         self.action_scale.setflags(write=False)
         self.action_space = spaces.Box(-1.0, 1.0, shape=(game.m,), dtype=np.float32)
-        n, l = game.n, game.l
-        size = _obs_size(observation, n, l)
-        low, high = np.full(size, -np.inf), np.full(size, np.inf)
-        low[n], high[n] = 0.0, 1.0
-        if observation in ("paper", "full"):
-            s = 2 * n + 1 if observation == "paper" else 3 * n + 1
-            low[s:s + l], high[s:s + l] = 0.0, 1.0
-        elif observation == "target":
-            low[2 * n + 1:], high[2 * n + 1:] = 0.0, 1.0
+        low, high = observation_bounds(observation, game.n, game.l)
+        self._slices = field_slices(observation, game.n, game.l)
         self.observation_space = spaces.Box(low.astype(dtype), high.astype(dtype), dtype=dtype)
         # ------------------------------------------------------------ state
         self.game = game
@@ -420,28 +409,20 @@ class CollectiveChoiceDeviationEnv(gym.Env):
 
     # ---------------------------------------------------------------- observations and infos
     def _observation(self) -> np.ndarray:
-        ep, n, k, mode = self._episode, self.game.n, self._k, self.observation_mode
+        ep, k, sl = self._episode, self._k, self._slices
         obs = np.empty(self.observation_space.shape, dtype=self.dtype)
-        obs[:n] = self._x
-        obs[n] = k / self.game.steps
-        if mode == "local":
-            return obs
-        mean = (ep["others_sum"][k] + self._x) / self.n_agents
-        if mode == "mean":
-            obs[n + 1:] = mean
-        elif mode == "paper":
-            obs[n + 1:2 * n + 1] = ep["z0"]
-            obs[2 * n + 1:] = self.equilibrium.split
-        elif mode == "full":
-            s = n + 1
-            obs[s:s + n] = mean
-            obs[s + n:s + 2 * n] = ep["z0"]
-            obs[s + 2 * n:s + 2 * n + self.game.l] = self.equilibrium.split
-            obs[s + 2 * n + self.game.l:] = self.equilibrium.mean_path[k]
-        else:  # target
-            obs[n + 1:2 * n + 1] = mean
-            obs[2 * n + 1:] = 0.0
-            obs[2 * n + 1 + ep["equilibrium_target"]] = 1.0
+        obs[sl["x"]] = self._x
+        obs[sl["tau"]] = k / self.game.steps
+        if "mean" in sl:
+            obs[sl["mean"]] = (ep["others_sum"][k] + self._x) / self.n_agents
+        if "others0" in sl:
+            obs[sl["others0"]] = ep["z0"]
+            obs[sl["split"]] = self.equilibrium.split
+        if "anticipated" in sl:
+            obs[sl["anticipated"]] = self.equilibrium.mean_path[k]
+        if "target" in sl:
+            obs[sl["target"]] = 0.0
+            obs[sl["target"].start + ep["equilibrium_target"]] = 1.0
         return obs
 
     def _summary(self, final: bool) -> dict:
@@ -475,7 +456,7 @@ class CollectiveChoiceDeviationEnv(gym.Env):
 
     @property
     def episode_types(self) -> np.ndarray | None:
-        """(N,) this episode's agent types (NonuniformGame), else None."""
+        """(N,) this episode's agent types (all 0 in a one-type game)."""
         if self._episode is None:
             raise RuntimeError("call reset() first")
         return self._episode["types"]

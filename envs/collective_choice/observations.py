@@ -30,23 +30,47 @@ from gymnasium import spaces
 MODES = ("local", "mean", "paper", "full")
 NEEDS_EQUILIBRIUM = ("paper", "full")
 
+#: The one observation-layout table of the project (``collective_choice_v0``, the deviation env and
+#: ``agents.ObservationLayout``): each mode's fields in order. Field sizes: x, x̄ (``mean``), z
+#: (``others0``), x̂ (``anticipated``): n; τ: 1; λ (``split``), e_c (``target``): l. The deviation env
+#: also has ``target`` (x, τ, x̄_k, e_c); ``collective_choice_v0`` appends the type one-hot (T > 1 types).
+LAYOUTS: dict[str, tuple[str, ...]] = {
+    "local": ("x", "tau"),
+    "mean": ("x", "tau", "mean"),
+    "paper": ("x", "tau", "others0", "split"),
+    "full": ("x", "tau", "mean", "others0", "split", "anticipated"),
+    "target": ("x", "tau", "mean", "target"),
+}
+_UNIT_FIELDS = ("tau", "split", "target", "types")  # entries in [0, 1]; the others are unbounded
+
+
+def field_slices(mode: str, n: int, l: int, n_types: int = 0) -> dict[str, slice]:
+    """Where each field of ``mode`` sits in the observation vector (``types``: the one-hot, if any)."""
+    if mode not in LAYOUTS:
+        raise ValueError(f"observation must be one of {tuple(LAYOUTS)}, got {mode!r}")
+    sizes = {"x": n, "tau": 1, "mean": n, "others0": n, "split": l, "anticipated": n, "target": l,
+             "types": n_types}
+    out, start = {}, 0
+    for name in (*LAYOUTS[mode], *(("types",) if n_types else ())):
+        out[name] = slice(start, start + sizes[name])
+        start += sizes[name]
+    return out
+
 
 def observation_size(mode: str, n: int, l: int, n_types: int = 0) -> int:
     """Length of the observation vector; ``n_types`` one-hot entries are appended (0: none)."""
-    return {"local": n + 1, "mean": 2 * n + 1, "paper": 2 * n + l + 1, "full": 4 * n + l + 1}[mode] + n_types
+    return max(s.stop for s in field_slices(mode, n, l, n_types).values())
 
 
 def observation_bounds(mode: str, n: int, l: int, n_types: int = 0) -> tuple[np.ndarray, np.ndarray]:
-    """(low, high) float64 arrays: ±inf for states and means, [0, 1] for τ, λ and the type one-hot."""
+    """(low, high) float64 arrays: ±inf for states and means, [0, 1] for τ, λ, e_c and the type one-hot."""
+    slices = field_slices(mode, n, l, n_types)
     size = observation_size(mode, n, l, n_types)
     low = np.full(size, -np.inf)
     high = np.full(size, np.inf)
-    low[n], high[n] = 0.0, 1.0  # τ
-    if mode in ("paper", "full"):
-        s = 2 * n + 1 if mode == "paper" else 3 * n + 1
-        low[s:s + l], high[s:s + l] = 0.0, 1.0  # λ
-    if n_types:
-        low[size - n_types:], high[size - n_types:] = 0.0, 1.0
+    for name in _UNIT_FIELDS:
+        if name in slices:
+            low[slices[name]], high[slices[name]] = 0.0, 1.0
     return low, high
 
 
@@ -76,7 +100,7 @@ class ObservationBuilder:
         self.n_types = int(n_types)
         self.dtype = np.dtype(dtype)
         self.size = observation_size(mode, n, l, self.n_types)
-        self._base = self.size - self.n_types
+        self._slices = field_slices(mode, n, l, self.n_types)
         self._onehot: np.ndarray | None = None
         self.split = None if split is None else np.asarray(split, dtype=np.float64)
         self.anticipated = None if anticipated is None else np.asarray(anticipated, dtype=np.float64)
@@ -95,22 +119,17 @@ class ObservationBuilder:
 
     def build(self, X: np.ndarray, k: int, mean: np.ndarray) -> np.ndarray:
         """(N, d) observations at step k for states X (N, n) with realized mean ``mean`` (n,)."""
-        N, n = X.shape
-        obs = np.empty((N, self.size), dtype=self.dtype)
-        obs[:, :n] = X
-        obs[:, n] = k / self.steps
-        mode = self.mode
-        if mode == "mean":
-            obs[:, n + 1:2 * n + 1] = mean
-        elif mode == "paper":
-            obs[:, n + 1:2 * n + 1] = self._others0
-            obs[:, 2 * n + 1:2 * n + 1 + self.l] = self.split
-        elif mode == "full":
-            s = n + 1
-            obs[:, s:s + n] = mean
-            obs[:, s + n:s + 2 * n] = self._others0
-            obs[:, s + 2 * n:s + 2 * n + self.l] = self.split
-            obs[:, s + 2 * n + self.l:self._base] = self.anticipated[k]
+        sl = self._slices
+        obs = np.empty((X.shape[0], self.size), dtype=self.dtype)
+        obs[:, sl["x"]] = X
+        obs[:, sl["tau"]] = k / self.steps
+        if "mean" in sl:
+            obs[:, sl["mean"]] = mean
+        if "others0" in sl:
+            obs[:, sl["others0"]] = self._others0
+            obs[:, sl["split"]] = self.split
+        if "anticipated" in sl:
+            obs[:, sl["anticipated"]] = self.anticipated[k]
         if self.n_types:
-            obs[:, self._base:] = self._onehot
+            obs[:, sl["types"]] = self._onehot
         return obs
