@@ -1,156 +1,8 @@
 """``collective_choice/Deviation-v0``: one agent of the N-agent collective-choice game deviates.
 
-## Description
-
-The N-agent game of ``collective_choice_v0`` (``shared/docs/design.md`` §1) seen by a single agent,
-the *deviator* d, while the other N − 1 agents play fixed policies: by default the mean-field
-equilibrium's feedback laws u_j = −K_k x_j − k_k^{c_j} (eq:ctr), which react only to their own
-states. Their trajectories therefore do not depend on the deviator and are computed once at
-``reset``; the realized mean the deviator is scored against is x̄_k = (Σ_{j≠d} x_{j,k} + x_{d,k}) / N,
-its own influence included, so a step costs O(n), not O(N).
-
-Every episode reports, for the same initial states (common random numbers), the deviator's realized
-cost, the cost it would have had playing the equilibrium policy, and its exact best-response cost
-from the ε oracle (:func:`equilibrium.best_responses`), so the gain of a learned deviator is measured
-paired and its share of the exact gain is known (Theorem ``theorem:nash`` made quantitative).
-
-```python
-import gymnasium as gym
-import envs.deviation  # registers the id
-env = gym.make("collective_choice/Deviation-v0", preset="paper_binary", n_agents=100)
-obs, info = env.reset(seed=0)
-done = False
-while not done:
-    obs, reward, terminated, truncated, info = env.step(env.unwrapped.equilibrium_action())
-    done = terminated or truncated
-info["deviator_cost"], info["equilibrium_cost"], info["best_response_cost"]  # first two equal
-```
-
-## Action Space
-
-``Box(-1, 1, (m,), float32)``. The physical control is u = b ⊙ clip(a, −1, 1) with b = ``action_scale``
-(m,), by default ``envs.collective_choice.equilibrium_control_bound(game, population, N)``: 1.5 times the
-largest equilibrium control over every split, target and (with probability 1 − 10⁻⁹ for Gaussian
-populations) initial state, the same bound as ``collective_choice_v0``'s action box. Out-of-range
-finite actions are clipped; NaN/inf or a wrong shape raise ``ValueError``. float64 actions are used at
-full precision (``equilibrium_action()`` returns float64 so that replaying the equilibrium is exact).
-
-## Observation Space
-
-``Box`` of float32 (``dtype=np.float64`` for exact comparisons). With x the deviator's state, τ = k/K,
-x̄_k the realized mean of all N agents, z = the mean of the others' initial states, λ the equilibrium
-split, x̂_k the equilibrium's anticipated mean and e_c the one-hot vector of the deviator's equilibrium
-target (its basin, eq:da; with ``others``, the target nearest to where that policy would take it).
-The first four modes have the layout of ``collective_choice_v0`` (and of
-``agents.ObservationLayout.for_mode``); "target" has x̄_k at the same place as "mean":
-
-| ``observation`` | vector                      | size        |
-|-----------------|-----------------------------|-------------|
-| ``"local"``     | (x, τ)                      | n + 1       |
-| ``"mean"``      | (x, τ, x̄_k)                 | 2n + 1      |
-| ``"paper"``     | (x, τ, z, λ)                | 2n + l + 1  |
-| ``"full"``      | (x, τ, x̄_k, z, λ, x̂_k)      | 4n + l + 1  |
-| ``"target"``    | (x, τ, x̄_k, e_c)            | 2n + l + 1  |
-
-States and means are in physical units, unbounded (±inf); τ, λ and e_c lie in [0, 1].
-
-## Rewards
-
-Minus the deviator's stage cost r_k = −dt (q/2 |x_{d,k} − x̄_k|² + r/2 |u_k|²) at the state before the
-step, and at k = K − 1 also −M/2 min_j |x_{d,K} − p_j|² (computed by ``CollectiveChoiceCore``, the
-simulator of ``collective_choice_v0``, the single source of the reward formula): Σ_k r_k = −J_d.
-
-Info keys after every step: ``social_cost``, ``control_cost``, ``terminal_cost`` (this step's parts).
-The final step's info (and, where already known, the reset info) also has:
-
-* ``deviator``: d; ``equilibrium_target``: its equilibrium target; ``best_response_target``;
-* ``deviator_cost``: Σ of its step costs = −Σ rewards (final step only);
-* ``equilibrium_cost``: J_d had it played the equilibrium (others') policy too, exactly (``Game.cost``
-  of the joint trajectory);
-* ``best_response_cost``: min over the deviator's controls of J_d, exact (the ε oracle);
-* ``exact_gain`` = equilibrium_cost − best_response_cost = ε_d ≥ 0; ``gain`` = equilibrium_cost −
-  deviator_cost (final step only); ``recovery`` = gain / exact_gain (NaN if exact_gain = 0).
-
-With ``oracle=False`` the three oracle keys (``best_response_target``, ``best_response_cost``,
-``exact_gain``) and ``recovery`` are absent and :func:`equilibrium.best_responses` is not called at
-reset: for training envs, where the oracle's backward sweep (O(K) small products, about 9 ms per
-episode at K = 100) would cost as much as the episode's steps. ``best_response_actions()`` still works.
-
-## Starting State
-
-``initial_states="resample"`` (section 4, default for distributions): at every reset X0 is drawn
-i.i.d. from the population (``self.np_random``, seeded by ``reset(seed=...)``) and the others play the
-laws of the distribution's equilibrium (``game.fixed_points(population)[selection]``, or
-``equilibrium=``); the oracle is exact for the realized X0. ``initial_states="fixed"`` (section 3,
-forced for ``Empirical(X0)``): one X0 for all episodes (the Empirical population's, ``X0=``, or a draw
-with ``numpy.random.default_rng(x0_seed)`` at construction) and the equilibrium recomputed from
-``Empirical(X0)`` (or ``equilibrium=``); the others' trajectories and every agent's exact costs are
-then computed once. The deviator is ``deviator`` (fixed index) or, if None, drawn uniformly at every
-reset. ``reset(options={"deviator": i})`` picks it for one episode; ``options={"X0": X0}`` (resample
-mode only) starts from given states.
-
-## Episode End
-
-The game ends at k = K: ``terminated=True`` (the horizon is part of the MDP: τ is observed and the
-terminal cost is paid on that step); never truncated. ``step`` after the end raises ``RuntimeError``.
-
-## Arguments
-
-```python
-CollectiveChoiceDeviationEnv(n_agents=None, *, game=None, preset=None, population=None,
-                             initial_states=None, X0=None, x0_seed=0, deviator=None,
-                             equilibrium=None, selection=0, others=None, observation="local",
-                             action_scale=None, dtype=np.float32, render_mode=None,
-                             agent_types=None, deviator_type=None, oracle=True)
-```
-
-* ``n_agents``: N ≥ 2 (default the preset's, or ``len(X0)``).
-* ``game`` or ``preset`` (default ``DEFAULT_PRESET``); ``population`` (default the preset's).
-* ``initial_states``: "resample" or "fixed" (Starting State); default "fixed" for Empirical
-  populations, else "resample".
-* ``X0``, ``x0_seed``: the fixed initial states, or the seed of their draw.
-* ``deviator``: index in 0 … N−1, or None for a fresh uniform draw every episode.
-* ``equilibrium``: an ``Equilibrium`` of ``game`` whose laws the others play; else
-  ``selection`` indexes the fixed points sorted by social cost (0: the lowest social cost).
-* ``others``: optional object with ``rollout(X0, *, agent_types=None) -> (X, U)`` (an ``agents.Policy``, or
-  another ``Equilibrium`` of the game: the protocol of :mod:`equilibrium.protocol`) played
-  by the others instead of the equilibrium; ``equilibrium_cost`` is then the deviator's cost had it
-  played that policy too. The others' trajectories are precomputed: for policies that react to x̄
-  (which contains the deviator) this ignores their O(1/N) reaction, and the oracle's values are
-  first-order (see :mod:`equilibrium.oracle`).
-* ``observation``: a mode of the table; ``action_scale``: (m,) or scalar b; ``dtype``: of the spaces.
-* ``agent_types``, ``deviator_type``: NonuniformGame only (Nonuniform populations).
-* ``oracle``: compute the exact best response of every episode at reset (Rewards; False for training).
-
-## Nonuniform populations (paper section 5)
-
-``game`` may be an :class:`equilibrium.NonuniformGame` (or ``preset`` a name of
-``equilibrium.presets_nonuniform``, e.g. "scalar_preferences"): each agent has a type θ (its own
-(Ad_θ, Bd_θ) and terminal weights M_θj). The others play their per-type laws u = −K_{j,k}^θ x − f_{j,k}^θ
-(eq:ctrinit) of the nonuniform equilibrium; the deviator has a type too: its dynamics, terminal cost
-(reward) and equilibrium law are its type's, and the oracle's best response uses them
-(:func:`equilibrium.best_responses` with ``agent_types``). Agent types:
-
-* ``agent_types`` (N,): fixed types for every episode. Default: the equilibrium's own (an Empirical
-  equilibrium of these N agents); with ``initial_states="fixed"`` and a Gaussian population, drawn once
-  with ``numpy.random.default_rng([x0_seed, 1])`` from the game's type weights; required for an
-  Empirical population with several types.
-* otherwise (``"resample"``): drawn i.i.d. with the game's weights at every reset (``self.np_random``,
-  after the deviator index and X0), independent of the initial states, as in section 5.
-* ``deviator_type``: the deviator's type. Drawn types: the deviator's entry is set to it. Fixed or
-  given types: the deviator is drawn among the agents of that type (a fixed ``deviator`` must have it).
-* ``reset(options={"agent_types": ...})`` (resample mode): the types of one episode.
-
-The observation layouts are unchanged and do not include the type (fix ``deviator_type`` to train a
-learner for one type); ``info["deviator_type"]``, ``env.deviator_type`` and ``env.episode_types``
-report them. The default ``action_scale`` is 1.5 times the largest equilibrium control of every type
-and target over the population's initial states (probability 1 − 10⁻⁹ for Gaussians, exact for
-Empirical) *along this equilibrium* (its path is fixed), not over every split as in the uniform
-case.
-
-## Version History
-
-* v0: initial version; NonuniformGame (section 5) support added without changing the uniform behaviour.
+Documented (Description, Action Space, Observation Space, Rewards, Starting State, Episode End,
+Arguments, Version History) in the docstring of :class:`CollectiveChoiceDeviationEnv`. Importing
+this module registers the id with Gymnasium.
 """
 
 from __future__ import annotations
@@ -175,7 +27,161 @@ MODES = tuple(LAYOUTS)  # local, mean, paper, full, target
 
 
 class CollectiveChoiceDeviationEnv(gym.Env):
-    """Single-deviator Gymnasium env of the collective-choice game (module docstring)."""
+    """one agent of the N-agent collective-choice game deviates.
+
+    ## Description
+
+    The N-agent game of ``collective_choice_v0`` (``shared/docs/design.md`` §1) seen by a single agent,
+    the *deviator* d, while the other N − 1 agents play fixed policies: by default the mean-field
+    equilibrium's feedback laws u_j = −K_k x_j − k_k^{c_j} (eq:ctr), which react only to their own
+    states. Their trajectories therefore do not depend on the deviator and are computed once at
+    ``reset``; the realized mean the deviator is scored against is x̄_k = (Σ_{j≠d} x_{j,k} + x_{d,k}) / N,
+    its own influence included, so a step costs O(n), not O(N).
+
+    Every episode reports, for the same initial states (common random numbers), the deviator's realized
+    cost, the cost it would have had playing the equilibrium policy, and its exact best-response cost
+    from the ε oracle (:func:`equilibrium.best_responses`), so the gain of a learned deviator is measured
+    paired and its share of the exact gain is known (Theorem ``theorem:nash`` made quantitative).
+
+    ```python
+    import gymnasium as gym
+    import envs.deviation  # registers the id
+    env = gym.make("collective_choice/Deviation-v0", preset="paper_binary", n_agents=100)
+    obs, info = env.reset(seed=0)
+    done = False
+    while not done:
+        obs, reward, terminated, truncated, info = env.step(env.unwrapped.equilibrium_action())
+        done = terminated or truncated
+    info["deviator_cost"], info["equilibrium_cost"], info["best_response_cost"]  # first two equal
+    ```
+
+    ## Action Space
+
+    ``Box(-1, 1, (m,), float32)``. The physical control is u = b ⊙ clip(a, −1, 1) with b = ``action_scale``
+    (m,), by default ``envs.collective_choice.equilibrium_control_bound(game, population, N)``: 1.5 times the
+    largest equilibrium control over every split, target and (with probability 1 − 10⁻⁹ for Gaussian
+    populations) initial state, the same bound as ``collective_choice_v0``'s action box. Out-of-range
+    finite actions are clipped; NaN/inf or a wrong shape raise ``ValueError``. float64 actions are used at
+    full precision (``equilibrium_action()`` returns float64 so that replaying the equilibrium is exact).
+
+    ## Observation Space
+
+    ``Box`` of float32 (``dtype=np.float64`` for exact comparisons). With x the deviator's state, τ = k/K,
+    x̄_k the realized mean of all N agents, z = the mean of the others' initial states, λ the equilibrium
+    split, x̂_k the equilibrium's anticipated mean and e_c the one-hot vector of the deviator's equilibrium
+    target (its basin, eq:da; with ``others``, the target nearest to where that policy would take it).
+    The first four modes have the layout of ``collective_choice_v0`` (and of
+    ``agents.ObservationLayout.for_mode``); "target" has x̄_k at the same place as "mean":
+
+    | ``observation`` | vector                      | size        |
+    |-----------------|-----------------------------|-------------|
+    | ``"local"``     | (x, τ)                      | n + 1       |
+    | ``"mean"``      | (x, τ, x̄_k)                 | 2n + 1      |
+    | ``"paper"``     | (x, τ, z, λ)                | 2n + l + 1  |
+    | ``"full"``      | (x, τ, x̄_k, z, λ, x̂_k)      | 4n + l + 1  |
+    | ``"target"``    | (x, τ, x̄_k, e_c)            | 2n + l + 1  |
+
+    States and means are in physical units, unbounded (±inf); τ, λ and e_c lie in [0, 1].
+
+    ## Rewards
+
+    Minus the deviator's stage cost r_k = −dt (q/2 |x_{d,k} − x̄_k|² + r/2 |u_k|²) at the state before the
+    step, and at k = K − 1 also −M/2 min_j |x_{d,K} − p_j|² (computed by ``CollectiveChoiceCore``, the
+    simulator of ``collective_choice_v0``, the single source of the reward formula): Σ_k r_k = −J_d.
+
+    Info keys after every step: ``social_cost``, ``control_cost``, ``terminal_cost`` (this step's parts).
+    The final step's info (and, where already known, the reset info) also has:
+
+    * ``deviator``: d; ``equilibrium_target``: its equilibrium target; ``best_response_target``;
+    * ``deviator_cost``: Σ of its step costs = −Σ rewards (final step only);
+    * ``equilibrium_cost``: J_d had it played the equilibrium (others') policy too, exactly (``Game.cost``
+      of the joint trajectory);
+    * ``best_response_cost``: min over the deviator's controls of J_d, exact (the ε oracle);
+    * ``exact_gain`` = equilibrium_cost − best_response_cost = ε_d ≥ 0; ``gain`` = equilibrium_cost −
+      deviator_cost (final step only); ``recovery`` = gain / exact_gain (NaN if exact_gain = 0).
+
+    With ``oracle=False`` the three oracle keys (``best_response_target``, ``best_response_cost``,
+    ``exact_gain``) and ``recovery`` are absent and :func:`equilibrium.best_responses` is not called at
+    reset: for training envs, where the oracle's backward sweep (O(K) small products, about 9 ms per
+    episode at K = 100) would cost as much as the episode's steps. ``best_response_actions()`` still works.
+
+    ## Starting State
+
+    ``initial_states="resample"`` (section 4, default for distributions): at every reset X0 is drawn
+    i.i.d. from the population (``self.np_random``, seeded by ``reset(seed=...)``) and the others play the
+    laws of the distribution's equilibrium (``game.fixed_points(population)[selection]``, or
+    ``equilibrium=``); the oracle is exact for the realized X0. ``initial_states="fixed"`` (section 3,
+    forced for ``Empirical(X0)``): one X0 for all episodes (the Empirical population's, ``X0=``, or a draw
+    with ``numpy.random.default_rng(x0_seed)`` at construction) and the equilibrium recomputed from
+    ``Empirical(X0)`` (or ``equilibrium=``); the others' trajectories and every agent's exact costs are
+    then computed once. The deviator is ``deviator`` (fixed index) or, if None, drawn uniformly at every
+    reset. ``reset(options={"deviator": i})`` picks it for one episode; ``options={"X0": X0}`` (resample
+    mode only) starts from given states.
+
+    ## Episode End
+
+    The game ends at k = K: ``terminated=True`` (the horizon is part of the MDP: τ is observed and the
+    terminal cost is paid on that step); never truncated. ``step`` after the end raises ``RuntimeError``.
+
+    ## Arguments
+
+    ```python
+    CollectiveChoiceDeviationEnv(n_agents=None, *, game=None, preset=None, population=None,
+                                 initial_states=None, X0=None, x0_seed=0, deviator=None,
+                                 equilibrium=None, selection=0, others=None, observation="local",
+                                 action_scale=None, dtype=np.float32, render_mode=None,
+                                 agent_types=None, deviator_type=None, oracle=True)
+    ```
+
+    * ``n_agents``: N ≥ 2 (default the preset's, or ``len(X0)``).
+    * ``game`` or ``preset`` (default ``DEFAULT_PRESET``); ``population`` (default the preset's).
+    * ``initial_states``: "resample" or "fixed" (Starting State); default "fixed" for Empirical
+      populations, else "resample".
+    * ``X0``, ``x0_seed``: the fixed initial states, or the seed of their draw.
+    * ``deviator``: index in 0 … N−1, or None for a fresh uniform draw every episode.
+    * ``equilibrium``: an ``Equilibrium`` of ``game`` whose laws the others play; else
+      ``selection`` indexes the fixed points sorted by social cost (0: the lowest social cost).
+    * ``others``: optional object with ``rollout(X0, *, agent_types=None) -> (X, U)`` (an ``agents.Policy``, or
+      another ``Equilibrium`` of the game: the protocol of :mod:`equilibrium.protocol`) played
+      by the others instead of the equilibrium; ``equilibrium_cost`` is then the deviator's cost had it
+      played that policy too. The others' trajectories are precomputed: for policies that react to x̄
+      (which contains the deviator) this ignores their O(1/N) reaction, and the oracle's values are
+      first-order (see :mod:`equilibrium.oracle`).
+    * ``observation``: a mode of the table; ``action_scale``: (m,) or scalar b; ``dtype``: of the spaces.
+    * ``agent_types``, ``deviator_type``: the agents' types (Nonuniform populations; a uniform game has
+      the single type 0).
+    * ``oracle``: compute the exact best response of every episode at reset (Rewards; False for training).
+
+    ## Nonuniform populations (paper section 5)
+
+    ``game`` may be an :class:`equilibrium.NonuniformGame` (or ``preset`` a name of
+    ``equilibrium.presets_nonuniform``, e.g. "scalar_preferences"): each agent has a type θ (its own
+    (Ad_θ, Bd_θ) and terminal weights M_θj). The others play their per-type laws u = −K_{j,k}^θ x − f_{j,k}^θ
+    (eq:ctrinit) of the nonuniform equilibrium; the deviator has a type too: its dynamics, terminal cost
+    (reward) and equilibrium law are its type's, and the oracle's best response uses them
+    (:func:`equilibrium.best_responses` with ``agent_types``). Agent types:
+
+    * ``agent_types`` (N,): fixed types for every episode. Default: the equilibrium's own (an Empirical
+      equilibrium of these N agents); with ``initial_states="fixed"`` and a Gaussian population, drawn once
+      with ``numpy.random.default_rng([x0_seed, 1])`` from the game's type weights; required for an
+      Empirical population with several types.
+    * otherwise (``"resample"``): drawn i.i.d. with the game's weights at every reset (``self.np_random``,
+      after the deviator index and X0), independent of the initial states, as in section 5.
+    * ``deviator_type``: the deviator's type. Drawn types: the deviator's entry is set to it. Fixed or
+      given types: the deviator is drawn among the agents of that type (a fixed ``deviator`` must have it).
+    * ``reset(options={"agent_types": ...})`` (resample mode): the types of one episode.
+
+    The observation layouts are unchanged and do not include the type (fix ``deviator_type`` to train a
+    learner for one type); ``info["deviator_type"]``, ``env.deviator_type`` and ``env.episode_types``
+    report them. The default ``action_scale`` is 1.5 times the largest equilibrium control of every type
+    and target over the population's initial states (probability 1 − 10⁻⁹ for Gaussians, exact for
+    Empirical) *along this equilibrium* (its path is fixed), not over every split as in the uniform
+    case.
+
+    ## Version History
+
+    * v0: initial version; NonuniformGame (section 5) support added without changing the uniform behaviour.
+    """
 
     metadata: ClassVar[dict] = {"render_modes": [], "render_fps": 10}
 

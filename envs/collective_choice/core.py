@@ -15,6 +15,15 @@ stored stacked in a :class:`TypeTable`. All types share n, m, the targets, q, r,
 
 Memory per step is O(N (n + m + l)): the state, the next state, the control and a few (N,) cost
 arrays. No (N, N) array is formed and no history is stored unless ``record=True``.
+
+Why the cost formula has two implementations: ``Game.cost_parts`` (``equilibrium.protocol``) scores
+whole joint trajectories (K+1, N, n) at once, for the oracle and the tests; this core scores one step
+of the live state in place (in-place products, no trajectory kept, the environments' hot path), and
+its terminal distance is taken by differences (accurate far from the origin) where the game's uses
+the expanded form. Both are the formula of docs/conventions.md §1; their agreement is tested to
+rounding (tests/envs/test_collective_choice_exact.py ``test_core_uniform_matches_game_step_and_cost``,
+``test_core_heterogeneous_types_against_per_agent_loop``, and every env rollout test whose summed
+rewards are compared with −``Game.cost``).
 """
 
 from __future__ import annotations
