@@ -160,7 +160,7 @@ class ObservationLayout:
             mean = np.asarray(obs[:, self.mean_start:self.mean_start + self.n], dtype=np.float64)
         return k, X, mean
 
-    def encode(self, k: int, X: np.ndarray, dtype=np.float64, agent_types=None) -> np.ndarray:
+    def encode(self, k: int, X: np.ndarray, *, dtype=np.float64, agent_types=None) -> np.ndarray:
         """Minimal observations [x, t] (plus x̄_k if the layout has it) for a batch X (N, n).
 
         With a type one-hot in the layout, ``agent_types`` (N,) fills it (left zero if None).
@@ -215,7 +215,7 @@ class Policy(ABC):
         """(N, m) physical controls of a batch at step ``k`` (int or (N,) ints), states X (N, n);
         ``agent_types`` (N,) the rows' types (policies that do not depend on the type ignore it)."""
 
-    def types(self, N: int, agent_types=None) -> np.ndarray:
+    def types(self, N: int, *, agent_types=None) -> np.ndarray:
         """(N,) the type indices of a batch of N rows (default: ``agent_types``, all 0 in a one-type game)."""
         return self.game.check_agent_types(agent_types, N)
 
@@ -264,7 +264,7 @@ class Policy(ABC):
         if game.steps != self.game.steps or game.n != self.game.n or game.m != self.game.m:
             raise ValueError("rollout game must have the policy game's steps, n and m")
         X0 = game._check_states(X0)
-        a = game.check_agent_types(self.types(X0.shape[0], agent_types), X0.shape[0])
+        a = game.check_agent_types(self.types(X0.shape[0], agent_types=agent_types), X0.shape[0])
         self.reset()
         K, N = game.steps, X0.shape[0]
         X = np.empty((K + 1, N, game.n))
@@ -428,7 +428,7 @@ class MFGPolicy(Policy):
         super().reset()
         self._choice = None
 
-    def types(self, N: int, agent_types=None) -> np.ndarray:
+    def types(self, N: int, *, agent_types=None) -> np.ndarray:
         """(N,) type indices of a batch of N rows (see the class docstring for the order of sources)."""
         if agent_types is None:
             agent_types = self.agent_types
@@ -441,7 +441,7 @@ class MFGPolicy(Policy):
     def values(self, k, X: np.ndarray, *, agent_types=None) -> np.ndarray:
         """(N, l) cost-to-go V_{j,k}^{θ_i}(x_i) = ½xᵀΓ_{j,k}^θx + β_{j,k}^θᵀx + δ_{j,k}^θ (per-row k allowed)."""
         X = np.asarray(X, dtype=float)
-        a = self.types(X.shape[0], agent_types)
+        a = self.types(X.shape[0], agent_types=agent_types)
         k = _steps(k, X.shape[0], self.game.steps)
         G, b, d = self.Gamma[a, k], self.beta[a, k], self.delta[a, k]   # (N, l, n, n), (N, l, n), (N, l)
         return 0.5 * np.einsum("ni,njik,nk->nj", X, G, X) + np.einsum("nji,ni->nj", b, X) + d
@@ -449,7 +449,7 @@ class MFGPolicy(Policy):
     def target_controls(self, k, X: np.ndarray, *, agent_types=None) -> np.ndarray:
         """(N, l, m) the tracking control towards every target, −K_{j,k}^θ x − f_{j,k}^θ (k < K)."""
         X = np.asarray(X, dtype=float)
-        a = self.types(X.shape[0], agent_types)
+        a = self.types(X.shape[0], agent_types=agent_types)
         k = np.minimum(_steps(k, X.shape[0], self.game.steps), self.game.steps - 1)
         return -np.einsum("njmi,ni->njm", self.gains[a, k], X) - self.feedforward[a, k]
 
@@ -457,7 +457,7 @@ class MFGPolicy(Policy):
         """(N,) remembered targets; rows at k = 0 choose ``eq.choice(X0)``, unknown rows argmin V_k."""
         X = np.asarray(X, dtype=float)
         N = X.shape[0]
-        a = self.types(N, agent_types)
+        a = self.types(N, agent_types=agent_types)
         k = _steps(k, N, self.game.steps)
         if self._choice is None or self._choice.shape != (N,):
             self._choice = np.full(N, -1, dtype=np.int64)
@@ -472,7 +472,7 @@ class MFGPolicy(Policy):
 
     def control(self, k, X, *, agent_types=None) -> np.ndarray:
         X = np.asarray(X, dtype=float)
-        a = self.types(X.shape[0], agent_types)
+        a = self.types(X.shape[0], agent_types=agent_types)
         j = self.choice(k, X, agent_types=a)
         k = _steps(k, X.shape[0], self.game.steps)
         if np.ndim(k) == 0:

@@ -107,17 +107,6 @@ class Game(GameProtocol):
         if self.check_controllable:
             warn_if_uncontrollable(A, B)
 
-    # ------------------------------------------------------------------ sizes
-    @property
-    def n(self) -> int:
-        """State dimension."""
-        return self.A.shape[0]
-
-    @property
-    def m(self) -> int:
-        """Control dimension."""
-        return self.B.shape[1]
-
     # ------------------------------------------------------------------ discretization
     @cached_property
     def _zoh(self) -> tuple[np.ndarray, np.ndarray]:
@@ -125,14 +114,6 @@ class Game(GameProtocol):
         Ad.setflags(write=False)
         Bd.setflags(write=False)
         return Ad, Bd
-
-    @property
-    def Ad(self) -> np.ndarray:
-        return self._zoh[0]
-
-    @property
-    def Bd(self) -> np.ndarray:
-        return self._zoh[1]
 
     # ------------------------------------------------------------------ Riccati solutions
     @cached_property

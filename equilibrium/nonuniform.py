@@ -296,15 +296,6 @@ class NonuniformGame(GameProtocol):
             for i, t in enumerate(types):  # loop over types
                 warn_if_uncontrollable(t.A, t.B, f"types[{i}]: (A, B)")
 
-    # ------------------------------------------------------------------ sizes
-    @property
-    def n(self) -> int:
-        return self.A.shape[1]
-
-    @property
-    def m(self) -> int:
-        return self.B.shape[2]
-
     @property
     def n_types(self) -> int:
         """Number of agent types."""
@@ -318,16 +309,6 @@ class NonuniformGame(GameProtocol):
         Ad.setflags(write=False)
         Bd.setflags(write=False)
         return Ad, Bd
-
-    @property
-    def Ad(self) -> np.ndarray:
-        """(types, n, n) zero-order-hold state matrices."""
-        return self._zoh[0]
-
-    @property
-    def Bd(self) -> np.ndarray:
-        """(types, n, m) zero-order-hold input matrices."""
-        return self._zoh[1]
 
     @property
     def gains(self):

@@ -94,11 +94,32 @@ class TimeGrid:
 
 class GameProtocol(TimeGrid):
     """What :class:`~equilibrium.game.Game` and :class:`~equilibrium.nonuniform.NonuniformGame` share
-    (module docstring). Subclasses provide ``n``, ``m``, ``n_types``, ``weights``, ``type_arrays``,
-    ``step`` and ``_terminal_weights``."""
+    (module docstring). Subclasses provide ``A``, ``B``, ``_zoh``, ``n_types``, ``weights``,
+    ``type_arrays``, ``step`` and ``_terminal_weights``."""
 
     #: the fields compared by :meth:`same_game`
     _SAME_FIELDS = ("A", "B", "targets", "M", "q", "r", "T", "steps")
+
+    # ------------------------------------------------------------------ sizes and discretization
+    @property
+    def n(self) -> int:
+        """State dimension."""
+        return self.A.shape[-2]
+
+    @property
+    def m(self) -> int:
+        """Control dimension."""
+        return self.B.shape[-1]
+
+    @property
+    def Ad(self) -> np.ndarray:
+        """Zero-order-hold state matrix: (n, n), or (types, n, n) stacked over the types."""
+        return self._zoh[0]
+
+    @property
+    def Bd(self) -> np.ndarray:
+        """Zero-order-hold input matrix: (n, m), or (types, n, m) stacked over the types."""
+        return self._zoh[1]
 
     # ------------------------------------------------------------------ types
     def check_type_index(self, theta) -> int:

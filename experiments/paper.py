@@ -212,7 +212,7 @@ def _three_known(out: Path, opt: PaperOptions, X0: np.ndarray) -> dict:
     realized = X.mean(axis=1)
     dev = float(np.max(np.abs(realized - eq.mean_path)))
     fig, ax = plots.figure(size=(7.0, 5.6))
-    plots.plot_trajectories(ax, X, eq.choice(X0), game.targets, anticipated=eq.mean_path,
+    plots.plot_trajectories(ax, X, choice=eq.choice(X0), targets=game.targets, anticipated=eq.mean_path,
                             realized=realized)
     ax.set_xlabel(_THREE_AXES[0])
     ax.set_ylabel(_THREE_AXES[1])
@@ -260,7 +260,7 @@ def _three_distribution(out: Path, opt: PaperOptions, X0: np.ndarray) -> dict:
     scale = float(np.max(np.linalg.norm(eq.mean_path - eq.mean_path[0], axis=1)))
     share = np.bincount(choice, minlength=game.l) / len(X0)
     fig, ax = plots.figure(size=(7.0, 5.6))
-    plots.plot_trajectories(ax, X, choice, game.targets, anticipated=eq.mean_path, realized=realized)
+    plots.plot_trajectories(ax, X, choice=choice, targets=game.targets, anticipated=eq.mean_path, realized=realized)
     ax.set_xlabel(_THREE_AXES[0])
     ax.set_ylabel(_THREE_AXES[1])
     ax.set_title(f"Fig 2 — only P0 known: F_s fixed point {_split_title(eq.split)}\n"
@@ -294,7 +294,7 @@ def _sweep_panels(pre: Preset, name: str, values, X0, paper_splits, fig_label, o
         choice = eq.choice(X0)
         X, _ = eq.rollout(X0, choice=choice)
         changed = None if prev is None else choice != prev
-        plots.plot_trajectories(ax, X, choice, game.targets, anticipated=eq.mean_path,
+        plots.plot_trajectories(ax, X, choice=choice, targets=game.targets, anticipated=eq.mean_path,
                                 realized=X.mean(axis=1), highlight=changed,
                                 highlight_label=f"changed since {name} = {rows[-1]['value']:g}"
                                 if rows else "")
@@ -400,7 +400,7 @@ def _binary(out: Path, opt: PaperOptions) -> dict:
         choice = eq.choice(X_in)
         X, _ = eq.rollout(X_in, choice=choice)
         fig, ax = plots.figure(size=(6.6, 5.4))
-        plots.plot_trajectories(ax, X, choice, game.targets, anticipated=eq.mean_path,
+        plots.plot_trajectories(ax, X, choice=choice, targets=game.targets, anticipated=eq.mean_path,
                                 realized=X.mean(axis=1))
         ax.set_xlabel(_BINARY_AXES[0])
         ax.set_ylabel(_BINARY_AXES[1])
@@ -415,7 +415,7 @@ def _binary(out: Path, opt: PaperOptions) -> dict:
     choice = eq_o.choice(X_out)
     X, _ = eq_o.rollout(X_out, choice=choice)
     fig, ax = plots.figure(size=(6.6, 5.4))
-    plots.plot_trajectories(ax, X, choice, game.targets, anticipated=eq_o.mean_path,
+    plots.plot_trajectories(ax, X, choice=choice, targets=game.targets, anticipated=eq_o.mean_path,
                             realized=X.mean(axis=1))
     ax.set_xlabel(_BINARY_AXES[0])
     ax.set_ylabel(_BINARY_AXES[1])

@@ -99,7 +99,7 @@ def save(fig: Figure, path: str | Path) -> Path:
     return path
 
 
-def plot_trajectories(ax, X: np.ndarray, choice: np.ndarray, targets: np.ndarray, *,
+def plot_trajectories(ax, X: np.ndarray, *, choice: np.ndarray, targets: np.ndarray,
                       anticipated: np.ndarray | None = None, realized: np.ndarray | None = None,
                       highlight: np.ndarray | None = None, highlight_label: str = "changed choice",
                       dims: tuple[int, int] = (0, 1), linewidth: float = 0.55, alpha: float = 0.35,

@@ -31,19 +31,6 @@ def _check_equilibrium(game, eq) -> None:
     check_same_game(game, eg, what="eq")
 
 
-def _check_trajectory_nonuniform(game, X, U) -> tuple[np.ndarray, np.ndarray]:
-    X = np.asarray(X, dtype=float)
-    U = np.asarray(U, dtype=float)
-    K = game.steps
-    if X.ndim != 3 or X.shape[0] != K + 1 or X.shape[2] != game.n:
-        raise ValueError(f"X must have shape ({K + 1}, N, {game.n}), got {X.shape}")
-    if U.shape != (K, X.shape[1], game.m):
-        raise ValueError(f"U must have shape ({K}, {X.shape[1]}, {game.m}), got {U.shape}")
-    if not (np.all(np.isfinite(X)) and np.all(np.isfinite(U))):
-        raise ValueError("trajectories must be finite (no NaN or inf)")
-    return X, U
-
-
 def _check_dynamics(game, X, U, idx, types=None) -> None:
     """Each evaluated agent's given trajectory must satisfy x_{k+1} = Ad x_k + Bd u_k (Ad_θ, Bd_θ of
     its type ``types`` for a NonuniformGame)."""

@@ -72,16 +72,16 @@ def interim_exploitability(game, eq, x0, n_agents: int, *, agent_types=None, pop
     accuracy of the basin statistics (exact polytope formulas for half-space types, the stated
     error bound of :mod:`equilibrium.nonuniform_quadric` for quadric ones).
     """
-    if isinstance(game, NonuniformGame):
-        return _interim_nonuniform(game, eq, x0, n_agents, agent_types, population, others_mean,
-                                   return_trajectories)
     _check_equilibrium(game, eq)
     N = _check_n_agents(n_agents)
     if N < 2:
         raise ValueError(f"n_agents must be >= 2 for the interim setting (agent i plus others), got {N}")
-    x0 = np.atleast_2d(game._check_states(np.atleast_2d(np.asarray(x0, dtype=float)), "x0"))
-    game.check_agent_types(agent_types, x0.shape[0])  # a uniform Game: None or all 0 (equilibrium.protocol)
+    x0 = game._check_states(np.atleast_2d(np.asarray(x0, dtype=float)), "x0")
+    a = game.check_agent_types(agent_types, x0.shape[0])
+    typed = isinstance(game, NonuniformGame)  # section 5: per-type recursions and basin statistics
     K = game.steps
+    gains = deviation_gains(game, N)
+    q_eff = gains[0][0].q_effective if typed else gains.q_effective
     if others_mean is not None:
         mpath = np.asarray(others_mean, dtype=float)
         if mpath.shape != (K + 1, game.n) or not np.all(np.isfinite(mpath)):
@@ -93,95 +93,71 @@ def interim_exploitability(game, eq, x0, n_agents: int, *, agent_types=None, pop
         if isinstance(pop, Empirical):
             raise TypeError("the interim setting needs a distribution P0 (Gaussian or GaussianMixture), got "
                             "Empirical; for known initial states use best_responses(game, eq, X0)")
-        P, M1, S2 = _basin_moments(pop, game.basins, eq.split, eq.xbar0)
-        Phi, g = _closed_loop_affine(game, eq)
-        mu = np.asarray(pop.mean, dtype=float)
-        mpath = Phi @ mu + np.einsum("j,kji->ki", P, g)
-        # E|x_k|² = tr(Φ S2 Φᵀ) + 2 Σ_j g_jᵀ Φ M1_j + Σ_j P_j |g_j|²
-        Ex2 = (np.einsum("kia,ab,kib->k", Phi, S2, Phi) + 2.0 * np.einsum("kji,kia,ja->k", g, Phi, M1)
-               + np.einsum("j,kji,kji->k", P, g, g))
-        tr_cov = np.maximum(Ex2 - np.einsum("ki,ki->k", mpath, mpath), 0.0)
-        dg0 = deviation_gains(game, N)
-        var_term = 0.5 * dg0.q_effective * game.dt * float(np.sum(tr_cov[:K])) / (N - 1)
-        how = (f"exact Gaussian basin moments of {type(pop).__name__} P0 (max |F_s(λ) − λ| = "
-               f"{float(np.max(np.abs(P - eq.split))):.2e})")
-    dg = deviation_gains(game, N)
-    Xe, Ue = eq.rollout(x0)
-    # E[J_i(eq plan)] = tracking cost of m with weight q' (completed square below) + variance term
-    V, reg, jT, hist = _sweep(game, dg, Xe, Ue, lambda k: mpath[k], return_trajectories)
-    eps, best, target = _finish(V, reg, jT)
-    eq_cost = V[np.arange(V.shape[0]), jT] + reg + var_term
-    Xb = Ub = None
-    if return_trajectories:
-        Xb, Ub = _forward(game, dg, x0, target, hist)
-    return ExploitabilityResult(
-        agents=np.arange(x0.shape[0]), eps=eps, equilibrium_cost=eq_cost, best_response_cost=best + var_term,
-        best_response_target=target, target_costs=V + var_term, n_agents=N, q_effective=dg.q_effective,
-        setting="interim", best_response_states=Xb, best_response_controls=Ub,
-        message=f"interim (section 4) best responses of {x0.shape[0]} own state(s), N = {N}; {how}")
-
-
-def _interim_nonuniform(game, eq, x0, n_agents, agent_types, population, others_mean,
-                        return_trajectories: bool) -> ExploitabilityResult:
-    """:func:`interim_exploitability` for a :class:`~equilibrium.nonuniform.NonuniformGame`."""
-    _check_equilibrium(game, eq)
-    N = _check_n_agents(n_agents)
-    if N < 2:
-        raise ValueError(f"n_agents must be >= 2 for the interim setting (agent i plus others), got {N}")
-    x0 = game._check_states(np.atleast_2d(np.asarray(x0, dtype=float)), "x0")
-    a = game.check_agent_types(agent_types, x0.shape[0])
-    K, n, l = game.steps, game.n, game.l
-    groups = deviation_gains(game, N)
-    q_eff = groups[0][0].q_effective
-    if others_mean is not None:
-        mpath = np.asarray(others_mean, dtype=float)
-        if mpath.shape != (K + 1, n) or not np.all(np.isfinite(mpath)):
-            raise ValueError(f"others_mean must be a finite ({K + 1}, {n}) array, got shape {mpath.shape}")
-        var_term = float("nan")
-        how = "given expected others' mean"
-    else:
-        pop = eq.population if population is None else population
-        if isinstance(pop, Empirical):
-            raise TypeError("the interim setting needs a distribution P0 (Gaussian or GaussianMixture), got "
-                            "Empirical; for known initial states use best_responses(game, eq, X0, agent_types=...)")
         if not isinstance(pop, Gaussian | GaussianMixture):
             raise TypeError("population must be Gaussian or GaussianMixture for the exact interim "
                             f"expectation, got {type(pop).__name__}")
-        quadric = [l > 1 and not game.halfspace_type(th) for th in range(game.n_types)]
-        st1 = game.basin_statistics(eq.mean_path, pop) if not all(quadric) else None
-        st2 = game.basin_statistics(eq.mean_path, pop, second=True) if any(quadric) else None
-        Phi = game.closed_loop_transitions                       # (types, l, K+1, n, n)
-        off = game.coefficients(eq.mean_path).offsets           # (types, l, K+1, n)
-        S2 = pop.cov + np.outer(pop.mean, pop.mean)
-        mpath = np.zeros((K + 1, n))
-        Ex2 = np.zeros(K + 1)
-        err = 0.0
-        for th in range(game.n_types):  # loop over types
-            w = float(game.weights[th])
-            if w == 0.0:
-                continue
-            st = st2 if quadric[th] else st1
-            P, M1 = st.prob[th], st.first[th]
-            err = max(err, float(st.error[th]))
-            Ph, o = Phi[th], off[th]
-            mpath += w * (np.einsum("jkab,jb->ka", Ph, M1) + np.einsum("j,jka->ka", P, o))
-            if quadric[th]:
-                quad = np.einsum("jkab,jbc,jkac->k", Ph, st.second[th], Ph)
-            else:
-                quad = np.einsum("kab,bc,kac->k", Ph[0], S2, Ph[0])
-            Ex2 += w * (quad + 2.0 * np.einsum("jka,jkab,jb->k", o, Ph, M1) + np.einsum("j,jka,jka->k", P, o, o))
+        mpath, Ex2, how = (_moments_nonuniform if typed else _moments_uniform)(game, eq, pop)
         tr_cov = np.maximum(Ex2 - np.einsum("ki,ki->k", mpath, mpath), 0.0)
         var_term = 0.5 * q_eff * game.dt * float(np.sum(tr_cov[:K])) / (N - 1)
-        how = (f"basin statistics of {type(pop).__name__} P0 (error estimate {err:.1e}; max |G_p(x̂) − x̂| = "
-               f"{float(np.max(np.abs(mpath - eq.mean_path))):.2e})")
     Xe, Ue = eq.rollout(x0, agent_types=a)
-    V, reg, jT, Xb, Ub = _sweep_types(game, groups, Xe, Ue, a, lambda Xs: (lambda k: mpath[k]), return_trajectories)
-    eps, best, target = _finish(V, reg, jT)
+    # E[J_i(eq plan)] = tracking cost of m with weight q' (completed square) + variance term
+    if typed:
+        V, reg, jT, Xb, Ub = _sweep_types(game, gains, Xe, Ue, a, lambda Xs: (lambda k: mpath[k]),
+                                          return_trajectories)
+        eps, best, target = _finish(V, reg, jT)
+    else:
+        V, reg, jT, hist = _sweep(game, gains, Xe, Ue, lambda k: mpath[k], return_trajectories)
+        eps, best, target = _finish(V, reg, jT)
+        Xb, Ub = _forward(game, gains, x0, target, hist) if return_trajectories else (None, None)
     eq_cost = V[np.arange(V.shape[0]), jT] + reg + var_term
+    section = f"section 5) best responses of {x0.shape[0]} own state(s) of {game.n_types} type(s)" if typed else \
+        f"section 4) best responses of {x0.shape[0]} own state(s)"
     return ExploitabilityResult(
         agents=np.arange(x0.shape[0]), eps=eps, equilibrium_cost=eq_cost, best_response_cost=best + var_term,
         best_response_target=target, target_costs=V + var_term, n_agents=N, q_effective=q_eff,
         setting="interim", best_response_states=Xb, best_response_controls=Ub,
-        message=(f"interim (section 5) best responses of {x0.shape[0]} own state(s) of {game.n_types} type(s), "
-                 f"N = {N}; {how}"),
-        agent_types=a)
+        message=f"interim ({section}, N = {N}; {how}", agent_types=a if typed else None)
+
+
+def _moments_uniform(game, eq, pop):
+    """m_k = E x_k, E|x_k|² of an agent playing eq's laws from x_0 ~ P0 (exact Gaussian basin moments)."""
+    P, M1, S2 = _basin_moments(pop, game.basins, eq.split, eq.xbar0)
+    Phi, g = _closed_loop_affine(game, eq)
+    mpath = Phi @ np.asarray(pop.mean, dtype=float) + np.einsum("j,kji->ki", P, g)
+    # E|x_k|² = tr(Φ S2 Φᵀ) + 2 Σ_j g_jᵀ Φ M1_j + Σ_j P_j |g_j|²
+    Ex2 = (np.einsum("kia,ab,kib->k", Phi, S2, Phi) + 2.0 * np.einsum("kji,kia,ja->k", g, Phi, M1)
+           + np.einsum("j,kji,kji->k", P, g, g))
+    how = (f"exact Gaussian basin moments of {type(pop).__name__} P0 (max |F_s(λ) − λ| = "
+           f"{float(np.max(np.abs(P - eq.split))):.2e})")
+    return mpath, Ex2, how
+
+
+def _moments_nonuniform(game, eq, pop):
+    """m_k, E|x_k|² over the types and basins (interim_exploitability's docstring, section 5)."""
+    K, n, l = game.steps, game.n, game.l
+    quadric = [l > 1 and not game.halfspace_type(th) for th in range(game.n_types)]
+    st1 = game.basin_statistics(eq.mean_path, pop) if not all(quadric) else None
+    st2 = game.basin_statistics(eq.mean_path, pop, second=True) if any(quadric) else None
+    Phi = game.closed_loop_transitions                       # (types, l, K+1, n, n)
+    off = game.coefficients(eq.mean_path).offsets           # (types, l, K+1, n)
+    S2 = pop.cov + np.outer(pop.mean, pop.mean)
+    mpath = np.zeros((K + 1, n))
+    Ex2 = np.zeros(K + 1)
+    err = 0.0
+    for th in range(game.n_types):  # loop over types
+        w = float(game.weights[th])
+        if w == 0.0:
+            continue
+        st = st2 if quadric[th] else st1
+        P, M1 = st.prob[th], st.first[th]
+        err = max(err, float(st.error[th]))
+        Ph, o = Phi[th], off[th]
+        mpath += w * (np.einsum("jkab,jb->ka", Ph, M1) + np.einsum("j,jka->ka", P, o))
+        if quadric[th]:
+            quad = np.einsum("jkab,jbc,jkac->k", Ph, st.second[th], Ph)
+        else:
+            quad = np.einsum("kab,bc,kac->k", Ph[0], S2, Ph[0])
+        Ex2 += w * (quad + 2.0 * np.einsum("jka,jkab,jb->k", o, Ph, M1) + np.einsum("j,jka,jka->k", P, o, o))
+    how = (f"basin statistics of {type(pop).__name__} P0 (error estimate {err:.1e}; max |G_p(x̂) − x̂| = "
+           f"{float(np.max(np.abs(mpath - eq.mean_path))):.2e})")
+    return mpath, Ex2, how

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..nonuniform import NonuniformGame
-from ._checks import _check_agents, _check_dynamics, _check_equilibrium, _check_trajectory_nonuniform
+from ._checks import _check_agents, _check_dynamics, _check_equilibrium
 from .gains import deviation_gains
 from .sweep import (
     ExploitabilityResult,
@@ -73,70 +73,7 @@ def best_responses(game, eq=None, X0=None, *, trajectories=None, agents=None, ag
         if X0 is None:
             raise ValueError("X0 (N, n) must be given with eq")
         X0 = game._check_states(X0)
-    if isinstance(game, NonuniformGame):
-        return _best_responses_nonuniform(game, eq, X0, trajectories, agents, agent_types, return_trajectories,
-                                          int(chunk_size))
-    if eq is not None:
-        N = X0.shape[0]
-        choice = eq.choice(X0)
-        if N <= chunk_size:
-            Xf, Uf = eq.rollout(X0, choice=choice)
-            xbar = Xf.mean(axis=1)
-
-            def block(idx):
-                return Xf[:, idx], Uf[:, idx]
-        else:
-            # the realized mean without a first rollout pass: x_k = Φ_k x_0 + g^{c}_k is affine
-            Phi, g = _closed_loop_affine(game, eq)
-            counts = np.bincount(choice, minlength=game.l)
-            xbar = Phi @ X0.mean(axis=0) + np.einsum("j,kji->ki", counts / N, g)
-
-            def block(idx):
-                return eq.rollout(X0[idx], choice=choice[idx])
-        source = "equilibrium feedback laws (eq:ctr)"
-    else:
-        if X0 is not None:
-            raise ValueError("X0 must not be given with trajectories (X[0] holds the initial states)")
-        if not isinstance(trajectories, tuple | list) or len(trajectories) != 2:
-            raise TypeError(f"trajectories must be a pair (X, U), got {type(trajectories).__name__}")
-        Xf, Uf = game._check_trajectory(*trajectories)
-        N = Xf.shape[1]
-        xbar = Xf.mean(axis=1)
-
-        def block(idx):
-            Xc, Uc = Xf[:, idx], Uf[:, idx]
-            _check_dynamics(game, Xc, Uc, idx)
-            return Xc, Uc
-        source = "given trajectories"
-    agents = _check_agents(agents, N)
-    game.check_agent_types(agent_types, N)  # a uniform Game: None or all 0 (equilibrium.protocol)
-    dg = deviation_gains(game, N)
-    A = agents.size
-    eq_cost = np.empty(A)
-    V = np.empty((A, game.l))
-    reg = np.empty(A)
-    jT = np.empty(A, dtype=np.int64)
-    Xb = np.empty((K + 1, A, n)) if return_trajectories else None
-    Ub = np.empty((K, A, m)) if return_trajectories else None
-    for sl, idx in _agent_blocks(agents, chunk_size):
-        Xc, Uc = block(idx)
-        eq_cost[sl] = game.cost(Xc, Uc, mean=xbar)
-        V[sl], reg[sl], jT[sl], hist = _sweep(game, dg, Xc, Uc, _others_mean(Xc, xbar, N), return_trajectories)
-        if return_trajectories:
-            Xb[:, sl], Ub[:, sl] = _forward(game, dg, Xc[0], np.argmin(V[sl], axis=1), hist)
-    eps, best, target = _finish(V, reg, jT)
-    return ExploitabilityResult(
-        agents=agents, eps=eps, equilibrium_cost=eq_cost, best_response_cost=best,
-        best_response_target=target, target_costs=V, n_agents=N, q_effective=dg.q_effective,
-        setting="realized", best_response_states=Xb, best_response_controls=Ub,
-        message=(f"exact unilateral best responses of {A} of N = {N} agents against the others' "
-                 f"realized trajectories ({source}); q' = q(1-1/N)^2 = {dg.q_effective:.6g}"))
-
-
-def _best_responses_nonuniform(game, eq, X0, trajectories, agents, agent_types, return_trajectories: bool,
-                               chunk_size: int) -> ExploitabilityResult:
-    """:func:`best_responses` for a :class:`~equilibrium.nonuniform.NonuniformGame`."""
-    K, n, m, l = game.steps, game.n, game.m, game.l
+    typed = isinstance(game, NonuniformGame)  # section 5: per-type recursions (the mathematics differs)
     if eq is not None:
         N = X0.shape[0]
         a = eq._types(agent_types, N)
@@ -148,59 +85,75 @@ def _best_responses_nonuniform(game, eq, X0, trajectories, agents, agent_types, 
             def block(idx):
                 return Xf[:, idx], Uf[:, idx]
         else:
-            # x_{i,k} = Φ_c^θ(k) x_{i,0} + o_c^θ(k): sums of x_0 and counts per (type, basin) cell
-            Tl = game.n_types * l
-            cell = a * l + choice
-            counts = np.bincount(cell, minlength=Tl).astype(float)
-            S0 = np.stack([np.bincount(cell, weights=X0[:, i], minlength=Tl) for i in range(n)], axis=1)
-            Phi = game.closed_loop_transitions.reshape(Tl, K + 1, n, n)
-            off = game.coefficients(eq.mean_path).offsets.reshape(Tl, K + 1, n)
-            xbar = (np.einsum("ckab,cb->ka", Phi, S0) + np.einsum("c,cka->ka", counts, off)) / N
+            xbar = _streamed_mean(game, eq, X0, choice, a)
 
             def block(idx):
                 return eq.rollout(X0[idx], choice=choice[idx], agent_types=a[idx])
-        source = "per-type equilibrium feedback laws (eq:ctrinit)"
+        source = "per-type equilibrium feedback laws (eq:ctrinit)" if typed else "equilibrium feedback laws (eq:ctr)"
     else:
         if X0 is not None:
             raise ValueError("X0 must not be given with trajectories (X[0] holds the initial states)")
         if not isinstance(trajectories, tuple | list) or len(trajectories) != 2:
             raise TypeError(f"trajectories must be a pair (X, U), got {type(trajectories).__name__}")
-        Xf, Uf = _check_trajectory_nonuniform(game, *trajectories)
+        Xf, Uf = game._check_trajectory(*trajectories)
         N = Xf.shape[1]
         a = game.check_agent_types(agent_types, N)
         xbar = Xf.mean(axis=1)
 
         def block(idx):
             Xc, Uc = Xf[:, idx], Uf[:, idx]
-            _check_dynamics(game, Xc, Uc, idx, a[idx])
+            _check_dynamics(game, Xc, Uc, idx, a[idx] if typed else None)
             return Xc, Uc
         source = "given trajectories"
     agents = _check_agents(agents, N)
-    groups = deviation_gains(game, N)
-    q_eff = groups[0][0].q_effective
+    gains = deviation_gains(game, N)
+    q_eff = gains[0][0].q_effective if typed else gains.q_effective
     A = agents.size
     eq_cost = np.empty(A)
-    V = np.empty((A, l))
+    V = np.empty((A, game.l))
     reg = np.empty(A)
     jT = np.empty(A, dtype=np.int64)
     Xb = np.empty((K + 1, A, n)) if return_trajectories else None
     Ub = np.empty((K, A, m)) if return_trajectories else None
     for sl, idx in _agent_blocks(agents, chunk_size):
         Xc, Uc = block(idx)
-        ac = a[idx]
-        eq_cost[sl] = game.cost(Xc, Uc, mean=xbar, agent_types=ac)
-        V[sl], reg[sl], jT[sl], xb, ub = _sweep_types(game, groups, Xc, Uc, ac,
-                                                      lambda Xs: _others_mean(Xs, xbar, N), return_trajectories)
+        eq_cost[sl] = game.cost(Xc, Uc, mean=xbar, agent_types=a[idx])
+        if typed:
+            V[sl], reg[sl], jT[sl], xb, ub = _sweep_types(game, gains, Xc, Uc, a[idx],
+                                                          lambda Xs: _others_mean(Xs, xbar, N), return_trajectories)
+            if return_trajectories:
+                Xb[:, sl], Ub[:, sl] = xb, ub
+            continue
+        V[sl], reg[sl], jT[sl], hist = _sweep(game, gains, Xc, Uc, _others_mean(Xc, xbar, N), return_trajectories)
         if return_trajectories:
-            Xb[:, sl], Ub[:, sl] = xb, ub
+            Xb[:, sl], Ub[:, sl] = _forward(game, gains, Xc[0], np.argmin(V[sl], axis=1), hist)
     eps, best, target = _finish(V, reg, jT)
+    of = f" agents of {game.n_types} type(s)" if typed else " agents"
     return ExploitabilityResult(
         agents=agents, eps=eps, equilibrium_cost=eq_cost, best_response_cost=best,
         best_response_target=target, target_costs=V, n_agents=N, q_effective=q_eff,
         setting="realized", best_response_states=Xb, best_response_controls=Ub,
-        message=(f"exact unilateral best responses of {A} of N = {N} agents of {game.n_types} type(s) against the "
-                 f"others' realized trajectories ({source}); q' = q(1-1/N)^2 = {q_eff:.6g}"),
-        agent_types=np.asarray(a[agents]))
+        message=(f"exact unilateral best responses of {A} of N = {N}{of} against the others' realized "
+                 f"trajectories ({source}); q' = q(1-1/N)^2 = {q_eff:.6g}"),
+        agent_types=np.asarray(a[agents]) if typed else None)
+
+
+def _streamed_mean(game, eq, X0: np.ndarray, choice: np.ndarray, a: np.ndarray) -> np.ndarray:
+    """(K+1, n) the realized mean without a first rollout pass: each agent's path is affine in its x_0."""
+    K, n, l = game.steps, game.n, game.l
+    N = X0.shape[0]
+    if not isinstance(game, NonuniformGame):  # x_k = Φ_k x_0 + g^c_k (one closed loop for all agents)
+        Phi, g = _closed_loop_affine(game, eq)
+        counts = np.bincount(choice, minlength=l)
+        return Phi @ X0.mean(axis=0) + np.einsum("j,kji->ki", counts / N, g)
+    # x_{i,k} = Φ_c^θ(k) x_{i,0} + o_c^θ(k): sums of x_0 and counts per (type, basin) cell
+    Tl = game.n_types * l
+    cell = a * l + choice
+    counts = np.bincount(cell, minlength=Tl).astype(float)
+    S0 = np.stack([np.bincount(cell, weights=X0[:, i], minlength=Tl) for i in range(n)], axis=1)
+    Phi = game.closed_loop_transitions.reshape(Tl, K + 1, n, n)
+    off = game.coefficients(eq.mean_path).offsets.reshape(Tl, K + 1, n)
+    return (np.einsum("ckab,cb->ka", Phi, S0) + np.einsum("c,cka->ka", counts, off)) / N
 
 
 def exploitability(game, eq=None, X0=None, *, trajectories=None, agent_types=None) -> np.ndarray:
