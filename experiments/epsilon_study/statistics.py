@@ -9,6 +9,8 @@ from typing import Any
 
 import numpy as np
 
+from agents.evaluation import mean_ci as agents_mean_ci
+from agents.evaluation import ratio_ci_delta
 from experiments.epsilon_study.tasks import EXACT, SETTINGS
 
 #: Statistics averaged over seeds in ``summary.csv`` (each with ``_ci_low`` / ``_ci_high``).
@@ -67,18 +69,12 @@ def _number(value: Any) -> float:
 
 
 def mean_ci(values: Sequence[float], level: float = 0.95) -> tuple[float, float, float, int]:
-    """(mean, low, high, n) of the finite values: Student-t interval; NaN bounds when n < 2."""
-    from scipy import stats
-
+    """(mean, low, high, n) of the finite values: the Student-t interval of :func:`agents.mean_ci`
+    (the one implementation); NaN bounds when n < 2."""
     v = np.asarray([x for x in values if math.isfinite(x)], dtype=float)
-    n = int(v.size)
-    if n == 0:
-        return float("nan"), float("nan"), float("nan"), 0
-    mean = float(v.mean())
-    if n < 2:
-        return mean, float("nan"), float("nan"), n
-    half = float(stats.t.ppf(0.5 + level / 2, n - 1) * v.std(ddof=1) / math.sqrt(n))
-    return mean, mean - half, mean + half, n
+    if v.size < 2:
+        return (float(v.mean()) if v.size else float("nan")), float("nan"), float("nan"), int(v.size)
+    return (*agents_mean_ci(v, level), int(v.size))
 
 
 def geometric_mean_ci(values: Sequence[float], level: float = 0.95) -> tuple[float, float, float]:
@@ -87,37 +83,19 @@ def geometric_mean_ci(values: Sequence[float], level: float = 0.95) -> tuple[flo
     The scale on which the log-log fits are made (ε is right-skewed over seeds: a few agents near a
     basin boundary dominate some draws), so these markers and the fitted lines are comparable.
     """
-    from scipy import stats
-
-    v = np.asarray([x for x in values if math.isfinite(x) and x > 0], dtype=float)
-    if v.size == 0:
-        return float("nan"), float("nan"), float("nan")
-    z = np.log10(v)
-    centre = float(z.mean())
-    if v.size < 2:
-        return 10.0**centre, float("nan"), float("nan")
-    half = float(stats.t.ppf(0.5 + level / 2, v.size - 1) * z.std(ddof=1) / math.sqrt(v.size))
-    return 10.0**centre, 10.0 ** (centre - half), 10.0 ** (centre + half)
+    centre, low, high, _ = mean_ci(np.log10([x for x in values if math.isfinite(x) and x > 0]), level)
+    return 10.0**centre, 10.0**low, 10.0**high
 
 
 def _ratio_ci(num: Sequence[float], den: Sequence[float], level: float = 0.95):
-    """Ratio of means over seeds with its delta-method t-interval (as ``agents.ratio_ci_delta``)."""
-    from scipy import stats
-
-    pairs = [(a, b) for a, b in zip(num, den, strict=True) if math.isfinite(a) and math.isfinite(b)]
-    if not pairs:
+    """Ratio of means over seeds with the delta-method t-interval of :func:`agents.ratio_ci_delta`
+    (over the seeds where both are finite; NaN bounds with one seed)."""
+    pairs = np.array([(a, b) for a, b in zip(num, den, strict=True) if math.isfinite(a) and math.isfinite(b)])
+    if pairs.size == 0 or pairs[:, 1].mean() == 0:
         return float("nan"), float("nan"), float("nan")
-    a = np.array([p[0] for p in pairs])
-    b = np.array([p[1] for p in pairs])
-    if b.mean() == 0:
-        return float("nan"), float("nan"), float("nan")
-    R = float(a.mean() / b.mean())
-    if a.size < 2:
-        return R, float("nan"), float("nan")
-    C = np.cov(a, b, ddof=1)
-    var = (C[0, 0] - 2 * R * C[0, 1] + R * R * C[1, 1]) / (a.size * b.mean() ** 2)
-    half = float(stats.t.ppf(0.5 + level / 2, a.size - 1) * math.sqrt(max(var, 0.0)))
-    return R, R - half, R + half
+    if len(pairs) < 2:
+        return float(pairs[0, 0] / pairs[0, 1]), float("nan"), float("nan")
+    return ratio_ci_delta(pairs[:, 0], pairs[:, 1], level)
 
 
 def _ok_rows(rows: Iterable[Mapping[str, Any]]) -> list[Mapping[str, Any]]:
@@ -222,7 +200,8 @@ class PowerLawFit:
 
 
 def fit_power_law(N: Sequence[float], y: Sequence[float], level: float = 0.95) -> PowerLawFit | None:
-    """OLS of log10 y on log10 N (points with finite y > 0); ``None`` with < 2 distinct N."""
+    """OLS of log10 y on log10 N (``scipy.stats.linregress``; points with finite y > 0); ``None``
+    with < 2 distinct N."""
     from scipy import stats
 
     N = np.asarray(N, dtype=float)
@@ -233,16 +212,14 @@ def fit_power_law(N: Sequence[float], y: Sequence[float], level: float = 0.95) -
         return None
     x, z = np.log10(N), np.log10(y)
     n = x.size
+    fit = stats.linregress(x, z)
+    slope, intercept = float(fit.slope), float(fit.intercept)
     xm = float(x.mean())
     sxx = float(np.sum((x - xm) ** 2))
-    slope = float(np.sum((x - xm) * (z - z.mean())) / sxx)
-    intercept = float(z.mean() - slope * xm)
-    resid = z - (intercept + slope * x)
-    sst = float(np.sum((z - z.mean()) ** 2))
-    r2 = 1.0 - float(np.sum(resid**2)) / sst if sst > 0 else 1.0
+    r2 = float(fit.rvalue) ** 2 if np.ptp(z) > 0 else 1.0
     if n > 2:
-        s = float(np.sqrt(np.sum(resid**2) / (n - 2)))
-        se = s / math.sqrt(sxx)
+        se = float(fit.stderr)
+        s = se * math.sqrt(sxx)
         t = float(stats.t.ppf(0.5 + level / 2, n - 2))
     else:
         s = se = t = float("nan")
