@@ -31,7 +31,7 @@ class CollectiveChoiceDeviationEnv(gym.Env):
 
     ## Description
 
-    The N-agent game of ``collective_choice_v0`` (``shared/docs/design.md`` §1) seen by a single agent,
+    The N-agent game of ``collective_choice_v0`` (docs/conventions.md §1) seen by a single agent,
     the *deviator* d, while the other N − 1 agents play fixed policies: by default the mean-field
     equilibrium's feedback laws u_j = −K_k x_j − k_k^{c_j} (eq:ctr), which react only to their own
     states. Their trajectories therefore do not depend on the deviator and are computed once at

@@ -1,4 +1,4 @@
-"""The discrete-time collective-choice game (``shared/docs/design.md`` §1).
+"""The discrete-time collective-choice game (docs/conventions.md §1).
 
 Continuous time (eq: agents dynamics, eq:sysinde):
     dx_i/dt = A x_i + B u_i,

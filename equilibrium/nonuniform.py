@@ -1,7 +1,7 @@
 """Nonuniform populations with a priori preferences (paper section 5), in discrete time.
 
 Agent i has a type θ_i = (A_θ, B_θ, M_θ1 … M_θl) from a finite set of types (eq:nonuniformdyna,
-eq:sysininitial). In the discrete game of ``shared/docs/design.md`` §1 (dt = T/K, zero-order hold
+eq:sysininitial). In the discrete game of docs/conventions.md §1 (dt = T/K, zero-order hold
 (Ad_θ, Bd_θ), Qd = q dt, Rd = r dt) agent i pays
 
     J_i = Σ_k dt (q/2 |x_{i,k} − x̄_k|² + r/2 |u_{i,k}|²) + min_j M_{θ_i j}/2 |x_{i,K} − p_j|².

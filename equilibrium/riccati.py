@@ -1,6 +1,6 @@
 """Discrete-time Riccati recursions of the collective-choice game.
 
-The discrete game (``shared/docs/design.md`` §1) has stage cost ``dt·(q/2|x-x̂_k|² + r/2|u|²)``,
+The discrete game (docs/conventions.md §1) has stage cost ``dt·(q/2|x-x̂_k|² + r/2|u|²)``,
 terminal cost ``M/2|x_K - p_j|²`` and dynamics ``x_{k+1} = Ad x_k + Bd u_k``. With
 ``Qd = q·dt`` and ``Rd = r·dt·I_m`` the value function of the tracking problem towards target j is
 ``V_k^j(x) = ½ xᵀΓ_k x + β_k^jᵀ x + δ_k^j`` (discrete form of Lemma ``lemma: tracking``) where

@@ -2,7 +2,7 @@
 
     collective-choice paper [--out DIR] [--quick] [--seed S]
 
-Reproduces, on the discrete game of this project (``shared/docs/design.md`` §1), every experiment
+Reproduces, on the discrete game of this project (docs/conventions.md §1), every experiment
 of section ``section: simulation`` of Salhab, Malhamé, Le Ny (2018) and writes into ``--out``
 (default ``results/paper``):
 

@@ -1,4 +1,4 @@
-"""Vectorized simulator of the discrete N-agent collective-choice game (``shared/docs/design.md`` §1).
+"""Vectorized simulator of the discrete N-agent collective-choice game (docs/conventions.md §1).
 
 Whole-population arrays in, arrays out; no Python loop over agents anywhere. With the states
 X_k (N, n) and controls U_k (N, m) of step k = 0 … K−1,

@@ -29,7 +29,7 @@ class CollectiveChoiceEnv(ParallelEnv):
     N agents with linear dynamics each pick one of l targets p_1 … p_l and steer towards it, while a
     social cost pulls every agent towards the population mean (the paper's eq: agents dynamics,
     eq:sysinde). The environment simulates the project's exact discrete-time game
-    (``shared/docs/design.md`` §1): dt = T / K, (Ad, Bd) the zero-order-hold discretization of (A, B),
+    (docs/conventions.md §1): dt = T / K, (Ad, Bd) the zero-order-hold discretization of (A, B),
 
         x_{i,k+1} = Ad x_{i,k} + Bd u_{i,k},    k = 0 … K−1,
         J_i = Σ_k dt (q/2 |x_{i,k} − x̄_k|² + r/2 |u_{i,k}|²) + M/2 min_j |x_{i,K} − p_j|²,

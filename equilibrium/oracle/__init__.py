@@ -5,9 +5,9 @@ with ε_N → 0 but gives no number. This module computes, for every agent i of 
 
     ε_i = J_i(u_i*, u_{−i}) − min_{u_i} J_i(u_i, u_{−i})  ≥ 0,
 
-exactly, in the discrete game of ``shared/docs/design.md`` §1 (the costs of ``Game.cost``).
+exactly, in the discrete game of docs/conventions.md §1 (the costs of ``Game.cost``).
 
-Mathematics (design.md §1, "Unilateral deviation")
+Mathematics (docs/conventions.md §1, "Unilateral deviation")
 ---------------------------------------------------
 When the other N − 1 agents play fixed policies whose trajectories x_j (j ≠ i) do not depend on
 agent i (the MFG feedback laws u_j = −K_k x_j − k_k^{c_j} of eq:ctr are such policies: they

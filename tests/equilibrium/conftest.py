@@ -1,6 +1,6 @@
 """Independent reference computations for the equilibrium tests.
 
-Everything here is written from the definition of the discrete game (``shared/docs/design.md`` §1)
+Everything here is written from the definition of the discrete game (docs/conventions.md §1)
 without using the solver's Riccati recursions, basins or fixed-point code:
 
 * :func:`stacked_dynamics` writes the whole trajectory as x = Φ x_0 + Ψ u (block matrices);

@@ -48,7 +48,7 @@ def brute_force_eps(game, X, U, i: int) -> float:
     """ε_i by direct least squares over agent i's K·m controls, one problem per target.
 
     The others' trajectories X[:, j≠i] are fixed. With S_k the sum of the others' states, agent i's
-    discrete cost (design.md §1), written out here without the package's cost code, is
+    discrete cost (docs/conventions.md §1), written out here without the package's cost code, is
 
         J(u) = Σ_k dt (q/2 |x_k − (x_k + S_k)/N|² + r/2 |u_k|²) + M/2 |x_K − p_j|²,
         x_k = Ad^k x_0 + Σ_{s<k} Ad^{k−1−s} Bd u_s,
