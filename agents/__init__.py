@@ -5,6 +5,11 @@ The only package of the project that imports torch (through stable-baselines3, i
 paired statistics stay light).
 """
 
+try:  # equilibrium's import runs the package-layout check (equilibrium/_packages.py)
+    from equilibrium import _packages  # noqa: F401
+except ImportError as exc:  # `equilibrium` is another distribution's package
+    raise ImportError(f"collective-choice: {exc}; the top-level package 'equilibrium' is not this project's") from exc
+
 from .evaluation import PairedEvaluation, mean_ci, paired_evaluation, ratio_ci_bootstrap, ratio_ci_delta
 from .policies import (
     LinearFeedbackPolicy,

@@ -5,6 +5,7 @@ Pure numpy/scipy: the discrete-time game (:class:`Game`), populations (:class:`E
 their fixed points (:class:`Equilibrium`).
 """
 
+from . import _packages  # noqa: F401  (checks that the four top-level packages are this project's)
 from .basins import BasinCoefficients
 from .binary import BinaryAnalysis, binary_analysis
 from .continuous import ContinuousGame
