@@ -12,20 +12,19 @@ except ImportError as exc:  # `equilibrium` is another distribution's package
 
 from .evaluation import PairedEvaluation, mean_ci, paired_evaluation, ratio_ci_bootstrap, ratio_ci_delta
 from .policies import (
-    LinearFeedbackPolicy,
     MajorityPolicy,
     MFGPolicy,
     NoSocialPolicy,
     ObservationLayout,
     Policy,
     RandomPolicy,
+    TrackingPolicy,
     no_social_game,
 )
 from .profiles import PROFILES, TrainingProfile, profile
 
 __all__ = [
     "PROFILES",
-    "LinearFeedbackPolicy",
     "MFGPolicy",
     "MajorityPolicy",
     "NoSocialPolicy",
@@ -33,6 +32,7 @@ __all__ = [
     "PairedEvaluation",
     "Policy",
     "RandomPolicy",
+    "TrackingPolicy",
     "TrainingProfile",
     "mean_ci",
     "no_social_game",

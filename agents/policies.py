@@ -39,16 +39,16 @@ from dataclasses import dataclass
 import numpy as np
 
 from envs.collective_choice.observations import field_slices
-from equilibrium import Game, NonuniformGame
+from equilibrium import Equilibrium, Game, NonuniformGame
 
 __all__ = [
-    "LinearFeedbackPolicy",
     "MFGPolicy",
     "MajorityPolicy",
     "NoSocialPolicy",
     "ObservationLayout",
     "Policy",
     "RandomPolicy",
+    "TrackingPolicy",
     "no_social_game",
     "rollout_env",
 ]
@@ -316,83 +316,87 @@ def _steps(k, N: int, K: int) -> np.ndarray | int:
 # ---------------------------------------------------------------------------------------------
 # Linear feedback towards a target chosen at the start
 # ---------------------------------------------------------------------------------------------
-class LinearFeedbackPolicy(Policy):
-    """u_k = −K_k x − f_k^{j}, with target j fixed at the episode start (eq:ctr).
+class TrackingPolicy(Policy):
+    """u_k = −K_{j,k}^θ x − f_{j,k}^θ (eq:ctr / eq:ctrinit), with target j fixed at the episode start.
 
     Args:
         game: the game (dimensions, steps, dynamics for :meth:`rollout`).
-        gains: (K, m, n) feedback gains K_k.
-        feedforward: (K, l, m) feedforward f_k^j of each target.
-        Gamma, beta, delta: value-function coefficients (K+1, n, n), (K+1, l, n), (K+1, l) of
-            V_k^j(x) = ½xᵀΓ_k x + β_k^jᵀx + δ_k^j, used for the mid-episode fallback choice.
-        chooser: X0 (N, n) → (N,) target indices at k = 0 (default: argmin_j V_0^j).
+        tracking: a :class:`~equilibrium.protocol.TypedTracking` (type axis first): ``gain``
+            (T, K, l, m, n), ``feedforward`` (T, K, l, m) and the value-function coefficients ``Gamma``,
+            ``beta``, ``delta`` of V_{j,k}^θ(x) = ½xᵀΓ_{j,k}^θx + β_{j,k}^θᵀx + δ_{j,k}^θ.
+        chooser: X0 (N, n), types (N,) → (N,) targets at k = 0 (default: argmin_j V_{j,0}^θ).
+        agent_types: (N,) the rows' types (default: all 0 in a one-type game).
 
-    At the terminal step k = K (no control is applied there) the control of step K − 1 is returned.
+    A row met first at k > 0 gets argmin_j V_{j,k}^θ(x) (module docstring). At the terminal step
+    k = K (no control is applied there) the control of step K − 1 is returned.
     """
 
-    def __init__(self, game: Game, gains, feedforward, Gamma, beta, delta, chooser=None, **kw):
+    def __init__(self, game, tracking, *, chooser=None, agent_types=None, **kw):
         super().__init__(game, **kw)
-        self.gains = np.asarray(gains)
-        self.feedforward = np.asarray(feedforward)
-        self.Gamma = np.asarray(Gamma)
-        self.beta = np.asarray(beta)
-        self.delta = np.asarray(delta)
-        K, l, m, n = game.steps, game.l, game.m, game.n
-        for name, arr, shape in (("gains", self.gains, (K, m, n)), ("feedforward", self.feedforward, (K, l, m)),
-                                 ("Gamma", self.Gamma, (K + 1, n, n)), ("beta", self.beta, (K + 1, l, n)),
-                                 ("delta", self.delta, (K + 1, l))):
-            if arr.shape != shape:
-                raise ValueError(f"{name} must have shape {shape}, got {arr.shape}")
+        if agent_types is not None:
+            agent_types = np.asarray(agent_types)
+            agent_types = game.check_agent_types(agent_types, agent_types.shape[0] if agent_types.ndim else -1)
+        self.agent_types = agent_types
+        self.gains, self.feedforward = tracking.gain, tracking.feedforward
+        self.Gamma, self.beta, self.delta = tracking.Gamma, tracking.beta, tracking.delta
         self._chooser = chooser
+        self._control = None  # an exact per-step law (MFGPolicy: the equilibrium's control)
         self._choice: np.ndarray | None = None
 
     def reset(self) -> None:
         super().reset()
         self._choice = None
 
-    def values(self, k, X: np.ndarray) -> np.ndarray:
-        """(N, l) cost-to-go V_k^j(x_i) = ½xᵀΓ_k x + β_k^jᵀx + δ_k^j (per-row k allowed)."""
+    def types(self, N: int, *, agent_types=None) -> np.ndarray:
+        """(N,) type indices of a batch of N rows (``agent_types``, else those given at construction)."""
+        return self.game.check_agent_types(self.agent_types if agent_types is None else agent_types, N)
+
+    def values(self, k, X: np.ndarray, *, agent_types=None) -> np.ndarray:
+        """(N, l) cost-to-go V_{j,k}^{θ_i}(x_i) = ½xᵀΓ_{j,k}^θx + β_{j,k}^θᵀx + δ_{j,k}^θ (per-row k allowed)."""
         X = np.asarray(X, dtype=float)
+        a = self.types(X.shape[0], agent_types=agent_types)
         k = _steps(k, X.shape[0], self.game.steps)
-        if np.ndim(k) == 0:
-            quad = 0.5 * np.einsum("ni,ij,nj->n", X, self.Gamma[k], X)
-            return quad[:, None] + X @ self.beta[k].T + self.delta[k][None, :]
-        quad = 0.5 * np.einsum("ni,nij,nj->n", X, self.Gamma[k], X)
-        return quad[:, None] + np.einsum("nji,ni->nj", self.beta[k], X) + self.delta[k]
+        G, b, d = self.Gamma[a, k], self.beta[a, k], self.delta[a, k]   # (N, l, n, n), (N, l, n), (N, l)
+        return 0.5 * np.einsum("ni,njik,nk->nj", X, G, X) + np.einsum("nji,ni->nj", b, X) + d
 
-    def initial_choice(self, X0: np.ndarray) -> np.ndarray:
-        """(N,) target of each initial state X0 (N, n)."""
-        if self._chooser is not None:
-            return np.asarray(self._chooser(X0), dtype=np.int64)
-        return np.argmin(self.values(0, X0), axis=1)
+    def target_controls(self, k, X: np.ndarray, *, agent_types=None) -> np.ndarray:
+        """(N, l, m) the tracking control towards every target, −K_{j,k}^θ x − f_{j,k}^θ (k < K)."""
+        X = np.asarray(X, dtype=float)
+        a = self.types(X.shape[0], agent_types=agent_types)
+        k = np.minimum(_steps(k, X.shape[0], self.game.steps), self.game.steps - 1)
+        return -np.einsum("njmi,ni->njm", self.gains[a, k], X) - self.feedforward[a, k]
 
-    def choice(self, k, X: np.ndarray) -> np.ndarray:
-        """(N,) remembered targets; rows at k = 0 choose afresh, unknown rows use argmin V_k."""
+    def choice(self, k, X: np.ndarray, *, agent_types=None) -> np.ndarray:
+        """(N,) remembered targets; rows at k = 0 choose afresh (``chooser``), unknown rows argmin V_k."""
+        X = np.asarray(X, dtype=float)
         N = X.shape[0]
+        a = self.types(N, agent_types=agent_types)
         k = _steps(k, N, self.game.steps)
         if self._choice is None or self._choice.shape != (N,):
             self._choice = np.full(N, -1, dtype=np.int64)
         start = np.broadcast_to(np.asarray(k) == 0, (N,))
         if np.any(start):
-            self._choice[start] = self.initial_choice(X[start])
+            X0, a0 = X[start], a[start]
+            self._choice[start] = (np.argmin(self.values(0, X0, agent_types=a0), axis=1) if self._chooser is None
+                                   else self._chooser(X0, a0))
         unknown = self._choice < 0
         if np.any(unknown):
             kk = k if np.ndim(k) == 0 else k[unknown]
-            self._choice[unknown] = np.argmin(self.values(kk, X[unknown]), axis=1)
+            self._choice[unknown] = np.argmin(self.values(kk, X[unknown], agent_types=a[unknown]), axis=1)
         return self._choice
 
     def control(self, k, X, *, agent_types=None) -> np.ndarray:
         X = np.asarray(X, dtype=float)
-        j = self.choice(k, X)
+        a = self.types(X.shape[0], agent_types=agent_types)
+        j = self.choice(k, X, agent_types=a)
         k = _steps(k, X.shape[0], self.game.steps)
-        if np.ndim(k) == 0:
-            kc = min(k, self.game.steps - 1)
-            return -X @ self.gains[kc].T - self.feedforward[kc, j]
+        if np.ndim(k) == 0 and self._control is not None:
+            return self._control(min(k, self.game.steps - 1), X, choice=j, agent_types=a)
         kc = np.minimum(k, self.game.steps - 1)
-        return -np.einsum("nmi,ni->nm", self.gains[kc], X) - self.feedforward[kc, j]
+        return -np.einsum("nmi,ni->nm", self.gains[a, kc, j], X) - self.feedforward[a, kc, j]
 
 
-class MFGPolicy(Policy):
+class MFGPolicy(TrackingPolicy):
     """The mean-field equilibrium policy of an :class:`~equilibrium.Equilibrium` (uniform or nonuniform).
 
     Each agent i of type θ_i picks at k = 0 the target of its basin, j = argmin_j V_j^{θ_i}(x_0)
@@ -413,20 +417,10 @@ class MFGPolicy(Policy):
     """
 
     def __init__(self, eq, *, agent_types=None, **kw):
-        super().__init__(eq.game, **kw)
+        super().__init__(eq.game, eq.typed_tracking, agent_types=agent_types,
+                         chooser=lambda X0, a: eq.choice(X0, agent_types=a), **kw)
         self.equilibrium = eq
-        if agent_types is not None:
-            agent_types = np.asarray(agent_types)
-            agent_types = eq.game.check_agent_types(agent_types, agent_types.shape[0] if agent_types.ndim else -1)
-        self.agent_types = agent_types
-        tr = eq.typed_tracking
-        self.gains, self.feedforward = tr.gain, tr.feedforward
-        self.Gamma, self.beta, self.delta = tr.Gamma, tr.beta, tr.delta
-        self._choice: np.ndarray | None = None
-
-    def reset(self) -> None:
-        super().reset()
-        self._choice = None
+        self._control = eq.control
 
     def types(self, N: int, *, agent_types=None) -> np.ndarray:
         """(N,) type indices of a batch of N rows (see the class docstring for the order of sources)."""
@@ -438,48 +432,6 @@ class MFGPolicy(Policy):
                 agent_types = eq_types
         return self.game.check_agent_types(agent_types, N)
 
-    def values(self, k, X: np.ndarray, *, agent_types=None) -> np.ndarray:
-        """(N, l) cost-to-go V_{j,k}^{θ_i}(x_i) = ½xᵀΓ_{j,k}^θx + β_{j,k}^θᵀx + δ_{j,k}^θ (per-row k allowed)."""
-        X = np.asarray(X, dtype=float)
-        a = self.types(X.shape[0], agent_types=agent_types)
-        k = _steps(k, X.shape[0], self.game.steps)
-        G, b, d = self.Gamma[a, k], self.beta[a, k], self.delta[a, k]   # (N, l, n, n), (N, l, n), (N, l)
-        return 0.5 * np.einsum("ni,njik,nk->nj", X, G, X) + np.einsum("nji,ni->nj", b, X) + d
-
-    def target_controls(self, k, X: np.ndarray, *, agent_types=None) -> np.ndarray:
-        """(N, l, m) the tracking control towards every target, −K_{j,k}^θ x − f_{j,k}^θ (k < K)."""
-        X = np.asarray(X, dtype=float)
-        a = self.types(X.shape[0], agent_types=agent_types)
-        k = np.minimum(_steps(k, X.shape[0], self.game.steps), self.game.steps - 1)
-        return -np.einsum("njmi,ni->njm", self.gains[a, k], X) - self.feedforward[a, k]
-
-    def choice(self, k, X: np.ndarray, *, agent_types=None) -> np.ndarray:
-        """(N,) remembered targets; rows at k = 0 choose ``eq.choice(X0)``, unknown rows argmin V_k."""
-        X = np.asarray(X, dtype=float)
-        N = X.shape[0]
-        a = self.types(N, agent_types=agent_types)
-        k = _steps(k, N, self.game.steps)
-        if self._choice is None or self._choice.shape != (N,):
-            self._choice = np.full(N, -1, dtype=np.int64)
-        start = np.broadcast_to(np.asarray(k) == 0, (N,))
-        if np.any(start):
-            self._choice[start] = self.equilibrium.choice(X[start], agent_types=a[start])
-        unknown = self._choice < 0
-        if np.any(unknown):
-            kk = k if np.ndim(k) == 0 else k[unknown]
-            self._choice[unknown] = np.argmin(self.values(kk, X[unknown], agent_types=a[unknown]), axis=1)
-        return self._choice
-
-    def control(self, k, X, *, agent_types=None) -> np.ndarray:
-        X = np.asarray(X, dtype=float)
-        a = self.types(X.shape[0], agent_types=agent_types)
-        j = self.choice(k, X, agent_types=a)
-        k = _steps(k, X.shape[0], self.game.steps)
-        if np.ndim(k) == 0:
-            return self.equilibrium.control(min(k, self.game.steps - 1), X, choice=j, agent_types=a)
-        kc = np.minimum(k, self.game.steps - 1)
-        return -np.einsum("nmi,ni->nm", self.gains[a, kc, j], X) - self.feedforward[a, kc, j]
-
 
 def no_social_game(game: Game) -> Game:
     """The same game with q = 0 (A, B, targets, r, M, T, steps unchanged)."""
@@ -489,7 +441,7 @@ def no_social_game(game: Game) -> Game:
                 check_controllable=False)
 
 
-class NoSocialPolicy(LinearFeedbackPolicy):
+class NoSocialPolicy(TrackingPolicy):
     """Best response when there is no social effect (q = 0): LQR to the cheapest target.
 
     With q = 0 the agent's cost is Σ_k dt r/2|u_k|² + M/2 min_j |x_K − p_j|²; for each target it
@@ -501,8 +453,10 @@ class NoSocialPolicy(LinearFeedbackPolicy):
 
     def __init__(self, game: Game, **kw):
         g0 = no_social_game(game)
-        tr = g0.track(np.zeros((game.steps + 1, game.n)))
-        super().__init__(game, g0.gains.K, tr.feedforward, g0.gains.Gamma, tr.beta, tr.delta, **kw)
+        path = np.zeros((game.steps + 1, game.n))  # q = 0: the tracked path does not matter
+        eq0 = Equilibrium(game=g0, population=None, split=np.full(game.l, 1.0 / game.l), mean_path=path,
+                          xbar0=path[0], residual=0.0)
+        super().__init__(game, eq0.typed_tracking, **kw)
         self.no_social = g0
 
 
@@ -530,8 +484,7 @@ class MajorityPolicy(Policy):
         X = np.asarray(X, dtype=float)
         if np.ndim(k) != 0:
             raise ValueError("MajorityPolicy needs one population at one step: k must be an int")
-        k = min(_steps(k, X.shape[0], self.game.steps), self.game.steps - 1)
-        return -X @ self._ns.gains[k].T - self._ns.feedforward[k, self.majority(X)][None, :]
+        return self._ns.target_controls(_steps(k, X.shape[0], self.game.steps), X)[:, self.majority(X)]
 
 
 class RandomPolicy(Policy):

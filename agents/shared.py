@@ -95,7 +95,7 @@ class ScaledActions(BaseParallelWrapper):
 class SharedShaping(BaseParallelWrapper):
     """Potential-based reward shaping for every agent: r_{i,k} + Φ_{k+1}(x_{i,k+1}) − Φ_k(x_{i,k}).
 
-    Φ_k(x) = −min_j V_k^j(x) with the value functions of a :class:`~agents.policies.LinearFeedbackPolicy`
+    Φ_k(x) = −min_j V_k^j(x) with the value functions of a :class:`~agents.policies.TrackingPolicy`
     (``NoSocialPolicy``: the q = 0 LQR cost-to-go, no knowledge of any equilibrium; ``MFGPolicy``:
     the equilibrium's tracking cost-to-go), Φ_K ≡ 0. Each agent's shaped return is its true return
     plus −Φ_0(x_{i,0}), which no policy can change, and Φ depends on the agent's own state only, so
