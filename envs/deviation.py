@@ -18,7 +18,7 @@ from equilibrium import Empirical, Equilibrium, Game, NonuniformGame, best_respo
 from .collective_choice.bounds import control_bound
 from .collective_choice.core import CollectiveChoiceCore, TypeTable
 from .collective_choice.observations import LAYOUTS, field_slices, observation_bounds
-from .collective_choice.setup import agent_types_for, resolve_setup, select, solve_equilibria
+from .collective_choice.setup import agent_types_for, check_bound, check_dtype, resolve_setup, solve_equilibria
 
 __all__ = ["ENV_ID", "MODES", "CollectiveChoiceDeviationEnv"]
 
@@ -204,14 +204,11 @@ class CollectiveChoiceDeviationEnv(gym.Env):
             raise ValueError("X0 is only used with initial_states='fixed'")
         setup = resolve_setup(n_agents, game=game, preset=preset, population=population, equilibrium=equilibrium,
                               X0=X0, min_agents=2)
-        game, population, N = setup.game, setup.population, setup.n_agents
-        if X0 is None and isinstance(population, Empirical):
-            X0 = population.X0
+        game, population, N, X0 = setup.game, setup.population, setup.n_agents, setup.X0
         if initial_states is None:
             initial_states = "fixed" if isinstance(population, Empirical) or X0 is not None else "resample"
         if initial_states == "fixed" and X0 is None:
             X0 = population.sample(N, np.random.default_rng(x0_seed))
-        X0 = None if X0 is None else game._check_states(X0)
         if deviator is not None and (isinstance(deviator, bool) or not isinstance(deviator, int | np.integer)
                                      or not 0 <= deviator < N):
             raise ValueError(f"deviator must be None or an integer in [0, {N}), got {deviator!r}")
@@ -233,23 +230,21 @@ class CollectiveChoiceDeviationEnv(gym.Env):
             raise ValueError(f"observation must be one of {MODES}, got {observation!r}")
         if not isinstance(oracle, bool | np.bool_):
             raise TypeError(f"oracle must be a bool, got {type(oracle).__name__}")
-        dtype = np.dtype(dtype)
-        if dtype not in (np.dtype(np.float32), np.dtype(np.float64)):
-            raise ValueError(f"dtype must be float32 or float64, got {dtype}")
+        dtype = check_dtype(dtype)
         # ------------------------------------------------------------ equilibrium
         eq_population = Empirical(X0) if initial_states == "fixed" else population
         if equilibrium is None:
-            equilibrium = select(solve_equilibria(game, eq_population, agent_types=types_fixed), selection)
+            eqs = solve_equilibria(game, eq_population, agent_types=types_fixed)
+            if isinstance(selection, bool) or not isinstance(selection, int | np.integer) or \
+                    not -len(eqs) <= selection < len(eqs):
+                raise ValueError(f"selection must index the {len(eqs)} equilibria (sorted by social cost), "
+                                 f"got {selection!r}")
+            equilibrium = eqs[selection]
         if others is not None and not callable(getattr(others, "rollout", None)):
             raise TypeError(f"others must have a rollout(X0, *, agent_types=None) method, got {type(others).__name__}")
         # ------------------------------------------------------------ spaces
-        if action_scale is None:
-            scale = control_bound(game, eq_population, N, [equilibrium])
-        else:
-            scale = np.broadcast_to(np.asarray(action_scale, dtype=np.float64), (game.m,)).copy()
-            if not np.all(np.isfinite(scale)) or np.any(scale <= 0):
-                raise ValueError(f"action_scale must be positive and finite (scalar or ({game.m},)), "
-                                 f"got {action_scale!r}")
+        scale = (control_bound(game, eq_population, N, [equilibrium]) if action_scale is None
+                 else check_bound(action_scale, game.m, "action_scale"))
         self.action_scale = np.asarray(scale, dtype=np.float64)
         self.action_scale.setflags(write=False)
         self.action_space = spaces.Box(-1.0, 1.0, shape=(game.m,), dtype=np.float32)

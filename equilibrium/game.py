@@ -165,8 +165,7 @@ class Game(GameProtocol):
 
     def step(self, X, U, *, agent_types=None) -> np.ndarray:
         """One step of the dynamics for the whole population: X (N, n), U (N, m) → (N, n)."""
-        if agent_types is not None:
-            self.check_agent_types(agent_types, np.shape(X)[0])
+        self.check_agent_types(agent_types, np.shape(X)[0])  # one type: None or all 0
         return X @ self.Ad.T + U @ self.Bd.T
 
     # ------------------------------------------------------------------ equilibria
@@ -178,8 +177,7 @@ class Game(GameProtocol):
         """
         from .fixed_points import fixed_points
 
-        if agent_types is not None:
-            self.check_agent_types(agent_types, len(np.atleast_1d(agent_types)))
+        self.check_agent_types(agent_types, np.size(agent_types))
         return fixed_points(self, population, **options)
 
     # ------------------------------------------------------------------ validation helpers

@@ -145,27 +145,6 @@ class NonuniformEquilibrium(Equilibrium):
         tr = self.tracking
         return -np.einsum("nij,nj->ni", tr.gain[a, k, ch], X) - tr.feedforward[a, k, ch]
 
-    def rollout(self, X0, *, choice=None, agent_types=None) -> tuple[np.ndarray, np.ndarray]:
-        """Every agent plays its equilibrium feedback law from X0 (N, n).
-
-        Returns:
-            X: (K+1, N, n) states, U: (K, N, m) controls.
-        """
-        game = self.game
-        X0 = game._check_states(X0)
-        a = self._types(agent_types, X0.shape[0])
-        ch = self.choice(X0, agent_types=a) if choice is None else np.asarray(choice)
-        K, N = game.steps, X0.shape[0]
-        tr = self.tracking
-        Ad, Bd = game.Ad[a], game.Bd[a]
-        X = np.empty((K + 1, N, game.n))
-        U = np.empty((K, N, game.m))
-        X[0] = X0
-        for k in range(K):
-            U[k] = -np.einsum("nij,nj->ni", tr.gain[a, k, ch], X[k]) - tr.feedforward[a, k, ch]
-            X[k + 1] = np.einsum("nij,nj->ni", Ad, X[k]) + np.einsum("nij,nj->ni", Bd, U[k])
-        return X, U
-
     def __repr__(self) -> str:
         stab = "" if self.stability is None else f", stability={self.stability:.3g}"
         sbt = np.array2string(self.split_by_type, precision=4).replace("\n", "")

@@ -1,45 +1,24 @@
 """The one protocol of games and equilibria: a uniform game is the one-type nonuniform game.
 
-The uniform game of sections 2–4 (:class:`~equilibrium.game.Game`) and the nonuniform game of
-section 5 (:class:`~equilibrium.nonuniform.NonuniformGame`) expose the same members, so the
-simulators (``envs``), the policies (``agents``) and the ε oracle call them without asking which
-kind they hold. A uniform game is a game with T = 1 type whose every agent has type 0: it accepts
-``agent_types=None`` or an all-zero (N,) array wherever a nonuniform game takes types.
+:class:`~equilibrium.game.Game` (sections 2–4) and :class:`~equilibrium.nonuniform.NonuniformGame`
+(section 5) share these members (:class:`GameProtocol` implements the common part), so ``envs``,
+``agents`` and the oracle call them without asking which kind they hold (docs/architecture.md):
 
-Game protocol (both classes; :class:`GameProtocol` implements the shared part)
-------------------------------------------------------------------------------
-* sizes: ``n``, ``m``, ``l``, ``steps`` (K), ``T``, ``dt`` = T/K, ``times``, ``targets`` (l, n), ``q``, ``r``;
-* types: ``n_types`` (T), ``weights`` (T,) (the type weights w_θ of section 5; (1.0,) for a uniform
-  game), ``type_arrays`` → :class:`TypeArrays` (Ad (T, n, n), Bd (T, n, m), M (T, l)) stacked over
-  types, ``check_agent_types(agent_types, N)`` → (N,) ints, ``check_type_index(θ)``;
-* the discrete game (docs/conventions.md §1): ``step(X, U, *, agent_types=None)``,
-  ``terminal_distance2(XK)``, ``cost_parts(X, U, *, mean=None, agent_types=None)`` and
-  ``cost(...)`` (J_i with the terminal weights M_{θ_i j} of each agent's type);
-* equilibria: ``fixed_points(population, *, agent_types=None, **options)`` (types of an Empirical
-  population's agents), sorted by social cost;
-* ``same_game(other)``: equal by value (one check, :func:`check_same_game`, used by the envs and
-  the oracle).
+* sizes ``n, m, l, steps, T, dt, times, targets, q, r``; types ``n_types``, ``weights`` (T,),
+  ``type_arrays`` (:class:`TypeArrays`), ``check_agent_types(agent_types, N)``, ``check_type_index(θ)``;
+* the discrete game of docs/conventions.md §1: ``step(X, U, *, agent_types=None)``,
+  ``terminal_distance2(XK)``, ``cost_parts(X, U, *, mean=None, agent_types=None)``, ``cost(...)``;
+* ``fixed_points(population, *, agent_types=None, **options)`` and ``same_game(other)``.
 
-Equilibrium protocol (:class:`~equilibrium.result.Equilibrium` and
-:class:`~equilibrium.nonuniform_result.NonuniformEquilibrium`)
------------------------------------------------------------------------------------------------
-``game``, ``population``, ``split``, ``mean_path`` (x̂), ``xbar0``, ``residual``, ``social_cost``,
-``counts``, ``stability``, ``method``, ``agent_types`` (the Empirical population's agents' types,
-None otherwise or for a uniform game) and, with every argument after the first keyword-only:
-
-* ``choice(X0, *, agent_types=None)`` → (N,) targets (eq:da / eq:daeinit),
-* ``cost_to_go(X0, *, agent_types=None)`` → (N, l), ``anticipated_cost(X0, *, agent_types=None)``,
-* ``control(k, X, *, choice, agent_types=None)`` → (N, m) (eq:ctr / eq:ctrinit),
-* ``rollout(X0, *, choice=None, agent_types=None)`` → X (K+1, N, n), U (K, N, m),
-* ``tracking``: the tracking solution of x̂ (uniform: one gain for all targets; nonuniform: a type
-  axis first, see :class:`~equilibrium.nonuniform_result.NonuniformTracking`), and ``typed_tracking``:
-  the same with the type axis first in both cases (:class:`TypedTracking`).
-
-Where the mathematics differs, the two classes implement a member differently (inside
-``equilibrium/``): the split maps F / F_s (one Riccati recursion, half-space basins, fixed points
-over the simplex) against G_p (per-type recursions, quadric basins, fixed points over paths); the
-uniform game's exact Gaussian basin moments against the nonuniform basin statistics; one dynamics
-matrix for the whole population against per-agent matrices (``step``).
+A uniform game has T = 1 and accepts ``agent_types=None`` or all zeros. Equilibria
+(:class:`~equilibrium.result.Equilibrium`, :class:`~equilibrium.nonuniform_result.NonuniformEquilibrium`)
+share ``game, population, split, mean_path, xbar0, residual, social_cost, counts, stability, method,
+agent_types``, ``tracking`` and ``typed_tracking`` (:class:`TypedTracking`, a type axis first in both
+cases) and, every argument after the first keyword-only: ``choice(X0, *, agent_types=None)``,
+``cost_to_go(X0, *, agent_types=None)``, ``anticipated_cost(...)``, ``control(k, X, *, choice,
+agent_types=None)``, ``rollout(X0, *, choice=None, agent_types=None)``. The two kinds implement a
+member differently only where the mathematics differs (F / F_s against G_p, half-space against
+quadric basins, one dynamics matrix against one per type).
 """
 
 from __future__ import annotations

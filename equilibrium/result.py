@@ -91,8 +91,7 @@ class Equilibrium:
 
     def control(self, k: int, X, *, choice, agent_types=None) -> np.ndarray:
         """(N, m) equilibrium control at step k: u = −K_k x − k_k^{choice} (eq:ctr)."""
-        if agent_types is not None:
-            self._types(agent_types, np.shape(X)[0])
+        self._types(agent_types, np.shape(X)[0])
         return -X @ self.game.gains.K[k].T - self.tracking.feedforward[k, choice]
 
     def rollout(self, X0, *, choice=None, agent_types=None) -> tuple[np.ndarray, np.ndarray]:
@@ -103,15 +102,15 @@ class Equilibrium:
         """
         game = self.game
         X0 = game._check_states(X0)
-        self._types(agent_types, X0.shape[0])
-        ch = self.choice(X0) if choice is None else np.asarray(choice)
+        a = self._types(agent_types, X0.shape[0])
+        ch = self.choice(X0, agent_types=a) if choice is None else np.asarray(choice)
         K, N = game.steps, X0.shape[0]
         X = np.empty((K + 1, N, game.n))
         U = np.empty((K, N, game.m))
         X[0] = X0
         for k in range(K):
-            U[k] = self.control(k, X[k], choice=ch)
-            X[k + 1] = game.step(X[k], U[k])
+            U[k] = self.control(k, X[k], choice=ch, agent_types=a)
+            X[k + 1] = game.step(X[k], U[k], agent_types=a)
         return X, U
 
     def __repr__(self) -> str:

@@ -15,7 +15,7 @@ from equilibrium import Empirical, Equilibrium, Game, NonuniformGame
 from .bounds import control_bound
 from .core import CollectiveChoiceCore
 from .observations import MODES, NEEDS_EQUILIBRIUM, ObservationBuilder, make_space
-from .setup import agent_types_for, proportional_types, resolve_setup, solve_equilibria
+from .setup import agent_types_for, check_bound, check_dtype, proportional_types, resolve_setup, solve_equilibria
 
 __all__ = ["CollectiveChoiceEnv", "proportional_types"]
 
@@ -197,9 +197,7 @@ class CollectiveChoiceEnv(ParallelEnv):
         # ---------------------------------------------------------------- options
         if observation not in MODES:
             raise ValueError(f"observation must be one of {MODES}, got {observation!r}")
-        dtype = np.dtype(dtype)
-        if dtype not in (np.dtype(np.float32), np.dtype(np.float64)):
-            raise ValueError(f"dtype must be float32 or float64, got {dtype}")
+        dtype = check_dtype(dtype)
         if max_cycles is None:
             max_cycles = game.steps
         if isinstance(max_cycles, bool) or not isinstance(max_cycles, int | np.integer) or max_cycles < 1:
@@ -232,10 +230,7 @@ class CollectiveChoiceEnv(ParallelEnv):
 
             bound = control_bound(game, population, n_agents, equilibria)
         else:
-            bound = np.broadcast_to(np.asarray(action_bound, dtype=np.float64), (game.m,)).copy()
-            if not np.all(np.isfinite(bound)) or np.any(bound <= 0):
-                raise ValueError(f"action_bound must be positive and finite (scalar or ({game.m},)), got "
-                                 f"{action_bound!r}")
+            bound = check_bound(action_bound, game.m, "action_bound")
         # the float64 bound actually applied equals the space's (possibly float32) bound
         self.action_bound = bound.astype(dtype).astype(np.float64)
         self.action_bound.setflags(write=False)

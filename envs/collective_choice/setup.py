@@ -10,7 +10,7 @@ game is uniform (a uniform game is the one-type game).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -21,26 +21,21 @@ from equilibrium.presets import DEFAULT_PRESET
 from equilibrium.presets import preset as get_preset
 from equilibrium.protocol import check_same_game
 
-__all__ = ["EnvSetup", "agent_types_for", "proportional_types", "resolve_setup", "select", "solve_equilibria"]
+__all__ = ["EnvSetup", "agent_types_for", "check_bound", "check_dtype", "proportional_types", "resolve_setup",
+           "solve_equilibria"]
 
 
-@dataclass(frozen=True, eq=False)
-class EnvSetup:
-    """The resolved inputs of an env.
-
-    Attributes:
-        game: the :class:`~equilibrium.Game` or :class:`~equilibrium.NonuniformGame`.
-        population: Empirical, Gaussian or GaussianMixture of the game's state dimension.
-        n_agents: N.
-        preset: the preset the game came from, or None.
-        equilibrium: the equilibrium given to the env (checked to be of ``game``), or None.
-    """
+class EnvSetup(NamedTuple):
+    """The resolved inputs of an env: the game, the population, N, the preset the game came from (or
+    None), the equilibrium given to the env (checked to be of ``game``, or None) and the fixed initial
+    states (X0 given, or an Empirical population's; else None)."""
 
     game: Game | NonuniformGame
     population: Empirical | Gaussian | GaussianMixture
     n_agents: int
     preset: object | None
     equilibrium: Equilibrium | None
+    X0: np.ndarray | None
 
 
 def resolve_setup(n_agents=None, *, game=None, preset=None, population=None, equilibrium=None,
@@ -78,10 +73,12 @@ def resolve_setup(n_agents=None, *, game=None, preset=None, population=None, equ
                         f"{type(population).__name__}")
     if population.n != game.n:
         raise ValueError(f"population has state dimension {population.n}, the game has n = {game.n}")
+    def bad_n(n):
+        return ValueError(f"n_agents must be an integer >= {min_agents}"
+                          + (" (the deviator and the others)" if min_agents > 1 else "") + f", got {n!r}")
     if n_agents is not None and (isinstance(n_agents, bool) or not isinstance(n_agents, int | np.integer)
                                  or n_agents < min_agents):
-        raise ValueError(f"n_agents must be an integer >= {min_agents}"
-                         + (" (the deviator and the others)" if min_agents > 1 else "") + f", got {n_agents!r}")
+        raise bad_n(n_agents)
     if X0 is None and isinstance(population, Empirical):
         X0 = population.X0
     if X0 is not None:
@@ -97,8 +94,8 @@ def resolve_setup(n_agents=None, *, game=None, preset=None, population=None, equ
                              "is Empirical (or X0 is given)")
         n_agents = pre.n_agents
     if n_agents < min_agents:
-        raise ValueError(f"n_agents must be an integer >= {min_agents}, got {n_agents!r}")
-    return EnvSetup(game=game, population=population, n_agents=int(n_agents), preset=pre, equilibrium=equilibrium)
+        raise bad_n(n_agents)
+    return EnvSetup(game, population, int(n_agents), pre, equilibrium, X0)
 
 
 def proportional_types(weights, n_agents: int) -> np.ndarray:
@@ -151,10 +148,17 @@ def solve_equilibria(game, population, *, agent_types=None, allow_empty: bool = 
     return game.fixed_points(population, agent_types=types, allow_empty=allow_empty)
 
 
-def select(equilibria, selection):
-    """``equilibria[selection]`` with a clear error (0: the lowest social cost)."""
-    if isinstance(selection, bool) or not isinstance(selection, int | np.integer) or \
-            not -len(equilibria) <= selection < len(equilibria):
-        raise ValueError(f"selection must index the {len(equilibria)} equilibria (sorted by social cost), "
-                         f"got {selection!r}")
-    return equilibria[selection]
+def check_dtype(dtype) -> np.dtype:
+    """The spaces' dtype: float32 or float64 (the simulation itself is always float64)."""
+    dtype = np.dtype(dtype)
+    if dtype not in (np.dtype(np.float32), np.dtype(np.float64)):
+        raise ValueError(f"dtype must be float32 or float64, got {dtype}")
+    return dtype
+
+
+def check_bound(value, m: int, name: str) -> np.ndarray:
+    """(m,) float64 from a positive finite scalar or (m,) array (an action bound or scale)."""
+    bound = np.broadcast_to(np.asarray(value, dtype=np.float64), (m,)).copy()
+    if not np.all(np.isfinite(bound)) or np.any(bound <= 0):
+        raise ValueError(f"{name} must be positive and finite (scalar or ({m},)), got {value!r}")
+    return bound

@@ -31,16 +31,13 @@ def _check_equilibrium(game, eq) -> None:
     check_same_game(game, eg, what="eq")
 
 
-def _check_dynamics(game, X, U, idx, types=None) -> None:
-    """Each evaluated agent's given trajectory must satisfy x_{k+1} = Ad x_k + Bd u_k (Ad_θ, Bd_θ of
-    its type ``types`` for a NonuniformGame)."""
-    if types is None:
-        pred = X[:-1] @ game.Ad.T + U @ game.Bd.T
-    else:
-        pred = np.empty_like(X[1:])
-        for th in np.unique(types):  # loop over types
-            s = np.flatnonzero(types == th)
-            pred[:, s] = X[:-1, s] @ game.Ad[th].T + U[:, s] @ game.Bd[th].T
+def _check_dynamics(game, X, U, idx, types) -> None:
+    """Each evaluated agent's given trajectory must satisfy x_{k+1} = Ad_θ x_k + Bd_θ u_k (its type's)."""
+    Ad, Bd, _ = game.type_arrays
+    pred = np.empty_like(X[1:])
+    for th in np.unique(types):  # loop over types (one for a uniform game)
+        s = np.flatnonzero(types == th)
+        pred[:, s] = X[:-1, s] @ Ad[th].T + U[:, s] @ Bd[th].T
     err = np.abs(X[1:] - pred)
     scale = 1.0 + np.abs(X[1:]).max(initial=0.0) + np.abs(pred).max(initial=0.0)
     worst = float(err.max(initial=0.0))

@@ -104,11 +104,10 @@ def interim_exploitability(game, eq, x0, n_agents: int, *, agent_types=None, pop
     if typed:
         V, reg, jT, Xb, Ub = _sweep_types(game, gains, Xe, Ue, a, lambda Xs: (lambda k: mpath[k]),
                                           return_trajectories)
-        eps, best, target = _finish(V, reg, jT)
     else:
         V, reg, jT, hist = _sweep(game, gains, Xe, Ue, lambda k: mpath[k], return_trajectories)
-        eps, best, target = _finish(V, reg, jT)
-        Xb, Ub = _forward(game, gains, x0, target, hist) if return_trajectories else (None, None)
+        Xb, Ub = _forward(game, gains, x0, np.argmin(V, axis=1), hist) if return_trajectories else (None, None)
+    eps, best, target = _finish(V, reg, jT)
     eq_cost = V[np.arange(V.shape[0]), jT] + reg + var_term
     section = f"section 5) best responses of {x0.shape[0]} own state(s) of {game.n_types} type(s)" if typed else \
         f"section 4) best responses of {x0.shape[0]} own state(s)"

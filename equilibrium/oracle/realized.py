@@ -102,7 +102,7 @@ def best_responses(game, eq=None, X0=None, *, trajectories=None, agents=None, ag
 
         def block(idx):
             Xc, Uc = Xf[:, idx], Uf[:, idx]
-            _check_dynamics(game, Xc, Uc, idx, a[idx] if typed else None)
+            _check_dynamics(game, Xc, Uc, idx, a[idx])
             return Xc, Uc
         source = "given trajectories"
     agents = _check_agents(agents, N)
