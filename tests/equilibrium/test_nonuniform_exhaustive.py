@@ -189,7 +189,7 @@ def test_labelings_are_every_partition_a_path_can_produce():
     game = NonuniformGame(types, [[-1.0], [1.0]], q=3.0, steps=12)
     X0 = np.round(rng.normal(0.0, 1.0, (40, 1)), 1)          # rounded: equal states occur
     a = np.arange(40) % 3
-    st = make_statistics(game, Empirical(X0), a)
+    st = make_statistics(game, Empirical(X0), agent_types=a)
     plan = plan_search(game, st)
     assert plan.kinds == ("runs", "runs", "prefixes")
     for th in range(3):
@@ -216,7 +216,7 @@ def test_lifted_cells_in_two_dimensions_hold_every_partition_a_path_can_produce(
     X0[2] = 0.5 * (X0[3] + X0[4])
     a = np.zeros(24, dtype=int)
     a[18:] = 1
-    st = make_statistics(game, Empirical(X0), a)
+    st = make_statistics(game, Empirical(X0), agent_types=a)
     plan = plan_search(game, st)
     assert plan.kinds == ("vertices", "prefixes")
     labels, _, _ = _labelings(game, st, 0, "vertices")
@@ -268,7 +268,7 @@ def test_a_degenerate_lifted_arrangement_falls_back_and_says_so():
     ang = np.linspace(0.0, 2.0 * np.pi, 20, endpoint=False)
     X0 = np.concatenate([np.stack([np.cos(ang), np.sin(ang)], axis=1), [[0.1, 0.2], [0.3, -0.1], [2.0, 1.0]]])
     a = np.array([0] * 21 + [1, 1])
-    st = make_statistics(game, Empirical(X0), a)
+    st = make_statistics(game, Empirical(X0), agent_types=a)
     assert plan_search(game, st).kinds == ("vertices", "prefixes")
     eqs = game.fixed_points(Empirical(X0), agent_types=a, allow_empty=True)
     assert eqs.complete is False and eqs.method.startswith("best-response")
