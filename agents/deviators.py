@@ -51,10 +51,37 @@ __all__ = [
     "EquilibriumFeatures",
     "PotentialShaping",
     "ResidualAction",
+    "closed_loop_control",
     "evaluate_deviator",
     "evaluate_policy_deviation",
+    "target_features",
     "train_deviator",
+    "value_potential",
 ]
+
+
+def closed_loop_control(mfg, k: int, X: np.ndarray) -> np.ndarray:
+    """(B, m) u = −K_k x − k_k^{j*}, j* = argmin_j V_k^j(x): the equilibrium feedback with the target re-chosen
+    at step k (``ResidualAction``'s "closed_loop" base; X (B, n), k clamped to K − 1)."""
+    k = min(int(k), mfg.game.steps - 1)
+    j = np.argmin(mfg.values(k, X), axis=1)
+    return -X @ mfg.gains[k].T - mfg.feedforward[k, j]
+
+
+def value_potential(mfg, k: int, X: np.ndarray) -> np.ndarray:
+    """(B,) Φ_k(x) = −min_j V_k^j(x), Φ_K ≡ 0, with the value functions V of a
+    :class:`~agents.policies.LinearFeedbackPolicy` ``mfg`` (the potential of ``PotentialShaping`` and of
+    ``agents.shared.SharedShaping``; X (B, n))."""
+    if k >= mfg.game.steps:
+        return np.zeros(X.shape[0])
+    return -np.min(mfg.values(k, X), axis=1)
+
+
+def target_features(mfg, k: int, X: np.ndarray, action_scale) -> np.ndarray:
+    """(B, l m) the equilibrium feedback towards every target, (−K_k x − k_k^j) / b (``EquilibriumFeatures``)."""
+    k = min(int(k), mfg.game.steps - 1)
+    u = -(X @ mfg.gains[k].T)[:, None, :] - mfg.feedforward[k][None]  # (B, l, m)
+    return (u / action_scale).reshape(X.shape[0], -1)
 
 
 class ResidualAction(gym.ActionWrapper):
@@ -116,11 +143,7 @@ class ResidualAction(gym.ActionWrapper):
         if self.base == "feedback":
             return env.equilibrium_action()
         if self.base == "closed_loop":
-            k = min(env.k, env.game.steps - 1)
-            x = env.state[None]
-            mfg = self._mfg
-            j = np.argmin(mfg.values(k, x), axis=1)
-            return (-x @ mfg.gains[k].T - mfg.feedforward[k, j])[0] / env.action_scale
+            return closed_loop_control(self._mfg, env.k, env.state[None])[0] / env.action_scale
         return self._nominal[min(env.k, len(self._nominal) - 1)]
 
     def action(self, action):
@@ -154,10 +177,7 @@ class EquilibriumFeatures(gym.ObservationWrapper):
 
     def features(self) -> np.ndarray:
         base = self.env.unwrapped
-        k = min(base.k, base.game.steps - 1)
-        x = base.state
-        u = -(x @ self._mfg.gains[k].T)[None, :] - self._mfg.feedforward[k]  # (l, m)
-        return (u / base.action_scale).ravel()
+        return target_features(self._mfg, base.k, base.state[None], base.action_scale)[0]
 
     def observation(self, observation):
         return np.concatenate([observation, self.features()]).astype(self.observation_space.dtype)
@@ -185,9 +205,7 @@ class PotentialShaping(gym.Wrapper):
 
     def _potential(self) -> float:
         env = self.env.unwrapped
-        if env.k >= env.game.steps:
-            return 0.0
-        return -float(np.min(self._mfg.values(env.k, env.state[None])))
+        return float(value_potential(self._mfg, env.k, env.state[None])[0])
 
     def reset(self, **kwargs):
         out = self.env.reset(**kwargs)
@@ -277,6 +295,13 @@ class DeviationTask:
         p = get_preset(self.preset)
         return p.game() if self.steps is None else p.game(steps=self.steps)
 
+    def env_kwargs(self, *, dtype=np.float32, oracle: bool = True) -> dict:
+        """The deviation env's keyword arguments (of the single env and of the vector env alike)."""
+        return dict(n_agents=self.n_agents, game=self.game(), population=_population(self.preset),
+                    initial_states=self.initial_states, x0_seed=self.x0_seed, deviator=self.deviator,
+                    selection=self.selection, observation=self.observation, dtype=dtype,
+                    action_scale=self.action_scale, oracle=oracle)
+
     def make_env(self, *, learner_action: bool = True, dtype=np.float32, oracle: bool = True) -> gym.Env:
         """A fresh deviation env with the task's wrappers.
 
@@ -288,11 +313,7 @@ class DeviationTask:
         """
         from envs.deviation import CollectiveChoiceDeviationEnv
 
-        env = CollectiveChoiceDeviationEnv(
-            self.n_agents, game=self.game(), population=_population(self.preset),
-            initial_states=self.initial_states, x0_seed=self.x0_seed, deviator=self.deviator,
-            selection=self.selection, observation=self.observation, dtype=dtype, action_scale=self.action_scale,
-            oracle=oracle)
+        env = CollectiveChoiceDeviationEnv(**self.env_kwargs(dtype=dtype, oracle=oracle))
         if learner_action and self.target_options:
             from .target_options import TargetOptions
 
@@ -313,8 +334,15 @@ def _population(name: str):
 
 
 def make_vec_env(task: DeviationTask, n_envs: int, seed: int | None, *, normalize: bool = True,
-                 norm_reward: bool = True, reward_scale: float = 1.0, gamma: float = 1.0, env=None):
-    """DummyVecEnv of ``n_envs`` deviation envs (Monitor-wrapped), seeded seed, seed+1, …, + VecNormalize.
+                 norm_reward: bool = True, reward_scale: float = 1.0, gamma: float = 1.0, env=None,
+                 vectorization: str = "native"):
+    """``n_envs`` deviation episodes for SB3, seeded seed, seed+1, …, + VecNormalize.
+
+    ``vectorization="native"`` (default): one natively vectorized env (:mod:`envs.deviation_vector`)
+    behind :class:`agents.vector.DeviationSB3VecEnv`, with the task's forms vectorized
+    (:func:`agents.vector.make_native_vec_env`; the same episodes as the DummyVecEnv route, seed for
+    seed). Forms it does not vectorize, or a given ``env``, use the ``"dummy"`` route: a
+    ``DummyVecEnv`` of ``n_envs`` Monitor-wrapped single envs (the tested fallback).
 
     The envs are built without the ε oracle (``oracle=False``): training needs only the rewards.
 
@@ -324,6 +352,19 @@ def make_vec_env(task: DeviationTask, n_envs: int, seed: int | None, *, normaliz
     """
     from stable_baselines3.common.monitor import Monitor
     from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+
+    if vectorization not in ("native", "dummy"):
+        raise ValueError(f"vectorization must be 'native' or 'dummy', got {vectorization!r}")
+    if vectorization == "native" and env is None:
+        from .vector import make_native_vec_env, native_supported
+
+        if native_supported(task):
+            venv = make_native_vec_env(task, int(n_envs), reward_scale=reward_scale)
+            if seed is not None:
+                venv.seed(seed)
+            if normalize:
+                venv = VecNormalize(venv, norm_obs=True, norm_reward=norm_reward, gamma=gamma)
+            return venv
 
     def factory(i):
         def make():

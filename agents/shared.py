@@ -109,10 +109,10 @@ class SharedShaping(BaseParallelWrapper):
         self._phi: np.ndarray | None = None
 
     def _potential(self) -> np.ndarray:
+        from .deviators import value_potential
+
         base = self.env.unwrapped
-        if base.core.k >= base.game.steps:
-            return np.zeros(base.num_agents_max)
-        return -np.min(self._values.values(base.core.k, base.states), axis=1)
+        return value_potential(self._values, base.core.k, base.states)
 
     def reset(self, seed=None, options=None):
         out = self.env.reset(seed=seed, options=options)
@@ -234,14 +234,28 @@ class SharedTask:
 
 
 def make_shared_vec_env(task: SharedTask, n_envs: int = 1, seed: int | None = None, normalize: bool = True,
-                        gamma: float = 1.0):
-    """SuperSuit vector env of ``n_envs`` copies × N agents, with VecMonitor and VecNormalize."""
-    import supersuit as ss
+                        gamma: float = 1.0, vectorization: str = "native"):
+    """``n_envs`` copies × N agents as N · n_envs SB3 sub-envs, with VecMonitor and VecNormalize.
+
+    ``vectorization="native"`` (default): :class:`agents.vector.SharedSB3VecEnv`, one array step of each
+    copy's vectorized core per call, no per-agent dicts; ``"supersuit"``: the standard PettingZoo route
+    (SuperSuit's ``pettingzoo_env_to_vec_env_v1`` + ``concat_vec_envs_v1``). Both play the same episodes,
+    seed for seed (copy c reset with seed + c), with the same observations, rewards and dones.
+    """
     from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
-    venv = ss.pettingzoo_env_to_vec_env_v1(task.make_env())
-    venv = ss.concat_vec_envs_v1(venv, int(n_envs), num_cpus=0, base_class="stable_baselines3")
-    venv = SeedableSB3VecEnv(venv.venv)
+    if vectorization not in ("native", "supersuit"):
+        raise ValueError(f"vectorization must be 'native' or 'supersuit', got {vectorization!r}")
+    if vectorization == "native":
+        from .vector import SharedSB3VecEnv
+
+        venv = SharedSB3VecEnv(task, int(n_envs))
+    else:
+        import supersuit as ss
+
+        venv = ss.pettingzoo_env_to_vec_env_v1(task.make_env())
+        venv = ss.concat_vec_envs_v1(venv, int(n_envs), num_cpus=0, base_class="stable_baselines3")
+        venv = SeedableSB3VecEnv(venv.venv)
     venv = VecMonitor(venv)
     if seed is not None:
         venv.seed(seed)

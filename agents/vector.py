@@ -1,0 +1,444 @@
+"""Array-level stable-baselines3 VecEnvs: the native training route of the deviators and shared learners.
+
+Two adapters, both one array step per call (no per-episode env objects, no per-agent dicts):
+
+* :class:`DeviationSB3VecEnv`: an SB3 ``VecEnv`` over the natively vectorized deviation env
+  (:class:`envs.deviation_vector.DeviationVectorEnv`, built with ``autoreset_mode=DISABLED``). SB3's
+  semantics: when the episodes end (they end together, every episode lasts K steps) the adapter stores
+  ``terminal_observation`` in each info, resets at once and returns the first observations of the next
+  episodes (``TimeLimit.truncated`` is False: the horizon is a termination). Infos are a list of dicts
+  (the vector env's masked arrays split per episode). :func:`make_native_vec_env` puts the learner forms of
+  a :class:`~agents.deviators.DeviationTask` between the two as Gymnasium vector wrappers (residual action,
+  equilibrium features, potential shaping, target options) computed for all B episodes at once with the
+  single-env wrappers' own functions (``closed_loop_control``, ``target_features``, ``value_potential``).
+  The route is the default of :func:`agents.deviators.make_vec_env`; seeded with s it plays the episodes of
+  the ``DummyVecEnv`` route (env b reset with s + b), which stays as the tested fallback.
+* :class:`SharedSB3VecEnv`: parameter sharing. E copies of ``collective_choice_v0`` (their vectorized core,
+  through the env's array API ``reset_arrays`` / ``step_arrays``) exposed as N · E sub-envs (copy c, agent i
+  at index c N + i), with the task's action scaling and reward shaping applied to whole arrays. Default of
+  :func:`agents.shared.make_shared_vec_env`; the SuperSuit route there (the standard PettingZoo recipe) plays
+  the same episodes with the same observations, rewards and dones. Infos are empty dicts (the per-agent
+  cost parts of the last step are the arrays ``last_step``); ``terminal_observation`` on the final step.
+
+Normalization used by the project's learners: SB3's ``VecNormalize`` (observations, and rewards with
+``norm_reward``) on top of either adapter, its statistics frozen and saved with the model; the deviation env
+also has ``reward_scale`` (rewards −c × cost, infos unscaled).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium.vector import AutoresetMode, VectorWrapper
+from gymnasium.vector.utils import batch_space
+from stable_baselines3.common.vec_env.base_vec_env import VecEnv
+
+__all__ = [
+    "DeviationSB3VecEnv",
+    "SharedSB3VecEnv",
+    "VectorEquilibriumFeatures",
+    "VectorPotentialShaping",
+    "VectorResidualAction",
+    "VectorTargetOptions",
+    "make_native_vec_env",
+    "native_supported",
+    "split_infos",
+]
+
+
+def split_infos(info: dict, n: int) -> list[dict]:
+    """A Gymnasium vector info (arrays with ``_key`` masks) as n per-env dicts (SB3's list of infos)."""
+    out: list[dict] = [{} for _ in range(n)]
+    for key, val in info.items():
+        if key.startswith("_"):
+            continue
+        mask = info.get(f"_{key}")
+        if isinstance(val, dict):
+            for b, sub in enumerate(split_infos(val, n)):
+                if mask is None or mask[b]:
+                    out[b][key] = sub
+            continue
+        rows = val.tolist() if isinstance(val, np.ndarray) and val.dtype != object else list(val)
+        if mask is None or mask.all():
+            for d, v in zip(out, rows, strict=True):
+                d[key] = v
+        else:
+            for b in np.flatnonzero(mask):
+                out[b][key] = rows[b]
+    return out
+
+
+class _Lockstep(VecEnv):
+    """SB3 VecEnv plumbing shared by the two adapters (attributes resolve on ``self._target``)."""
+
+    _target: Any
+
+    def step_async(self, actions) -> None:
+        self._actions = actions
+
+    def get_attr(self, attr_name: str, indices=None) -> list:
+        if attr_name == "render_mode":
+            value = getattr(self._target, "render_mode", None)
+        elif attr_name == "unwrapped":
+            value = getattr(self._target, "unwrapped", self._target)
+        else:
+            value = getattr(self._target, attr_name)
+        return [value] * len(self._get_indices(indices))
+
+    def set_attr(self, attr_name: str, value, indices=None) -> None:
+        setattr(self._target, attr_name, value)
+
+    def env_method(self, method_name: str, *method_args, indices=None, **method_kwargs) -> list:
+        """Calls the method once on the batched env; its result is returned for every index."""
+        result = getattr(self._target, method_name)(*method_args, **method_kwargs)
+        return [result] * len(self._get_indices(indices))
+
+    def env_is_wrapped(self, wrapper_class, indices=None) -> list[bool]:
+        return [False] * len(self._get_indices(indices))
+
+    def _seed_list(self):
+        seeds = self._seeds
+        self._reset_seeds()
+        return None if all(s is None for s in seeds) else seeds
+
+
+# ---------------------------------------------------------------------------- deviation env
+class DeviationSB3VecEnv(_Lockstep):
+    """SB3 VecEnv over a lockstep Gymnasium VectorEnv (autoreset DISABLED), e.g. the vector deviation env.
+
+    Args:
+        venv: a :class:`gymnasium.vector.VectorEnv` whose unwrapped env has
+            ``metadata["autoreset_mode"] == AutoresetMode.DISABLED`` and whose episodes end together
+            (:class:`envs.deviation_vector.DeviationVectorEnv`, possibly under vector wrappers).
+    """
+
+    def __init__(self, venv):
+        mode = venv.unwrapped.metadata.get("autoreset_mode")
+        if mode != AutoresetMode.DISABLED:
+            raise ValueError(f"venv must be built with autoreset_mode=AutoresetMode.DISABLED, got {mode!r}")
+        self.venv = venv
+        self._target = venv
+        super().__init__(venv.num_envs, venv.single_observation_space, venv.single_action_space)
+        self._actions = None
+
+    def reset(self):
+        obs, info = self.venv.reset(seed=self._seed_list(), options=self._options[0] or None)
+        self._reset_options()
+        self.reset_infos = split_infos(info, self.num_envs)
+        return obs
+
+    def step_wait(self):
+        obs, rewards, terminated, truncated, info = self.venv.step(self._actions)
+        done = terminated | truncated
+        infos = split_infos(info, self.num_envs)
+        if done.any():
+            if not done.all():
+                raise RuntimeError("the episodes of a lockstep vector env must end together")
+            for b, d in enumerate(infos):
+                d["terminal_observation"] = obs[b]
+                d["TimeLimit.truncated"] = bool(truncated[b] and not terminated[b])
+            obs, reset_info = self.venv.reset()
+            self.reset_infos = split_infos(reset_info, self.num_envs)
+        return obs, np.asarray(rewards, dtype=np.float32), done, infos
+
+    def render(self, mode: str | None = None):
+        return self.venv.render()
+
+    def get_images(self):
+        return [self.venv.render()]
+
+    def close(self) -> None:
+        self.venv.close()
+
+
+class VectorResidualAction(VectorWrapper):
+    """:class:`agents.deviators.ResidualAction` for B episodes: action a_eq + ρ ⊙ clip(a, −1, 1), (B, m)."""
+
+    def __init__(self, env, scale=1.0, base: str = "feedback"):
+        from .deviators import ResidualAction
+        from .policies import MFGPolicy
+
+        super().__init__(env)
+        if base not in ResidualAction.BASES:
+            raise ValueError(f"base must be one of {ResidualAction.BASES}, got {base!r}")
+        m = env.single_action_space.shape[0]
+        self.scale = np.broadcast_to(np.asarray(scale, dtype=np.float64), (m,)).copy()
+        if not np.all(np.isfinite(self.scale)) or np.any(self.scale <= 0):
+            raise ValueError(f"scale must be positive and finite, got {scale!r}")
+        self.base = base
+        self.single_action_space = gym.spaces.Box(-1.0, 1.0, shape=(m,), dtype=np.float32)
+        self.action_space = batch_space(self.single_action_space, env.num_envs)
+        self._mfg = MFGPolicy(env.unwrapped.equilibrium) if base == "closed_loop" else None
+        self._nominal = None
+
+    def reset(self, **kwargs):
+        out = self.env.reset(**kwargs)
+        if self.base == "nominal":
+            base = self.env.unwrapped
+            _, U = base.equilibrium.rollout(base.state)
+            self._nominal = U / base.action_scale
+        return out
+
+    def base_action(self) -> np.ndarray:
+        from .deviators import closed_loop_control
+
+        base = self.env.unwrapped
+        if self.base == "feedback":
+            return base.equilibrium_action()
+        if self.base == "closed_loop":
+            return closed_loop_control(self._mfg, base.k, base.state) / base.action_scale
+        return self._nominal[min(base.k, len(self._nominal) - 1)]
+
+    def step(self, actions):
+        a = np.clip(np.asarray(actions, dtype=np.float64), -1.0, 1.0)
+        return self.env.step(self.base_action() + self.scale * a)
+
+
+class VectorEquilibriumFeatures(VectorWrapper):
+    """:class:`agents.deviators.EquilibriumFeatures` for B episodes (appends (B, l m) features)."""
+
+    def __init__(self, env):
+        from .policies import MFGPolicy
+
+        super().__init__(env)
+        base = env.unwrapped
+        self._mfg = MFGPolicy(base.equilibrium)
+        sp = env.single_observation_space
+        lm = base.game.l * base.game.m
+        low = np.concatenate([sp.low, np.full(lm, -np.inf)]).astype(sp.dtype)
+        high = np.concatenate([sp.high, np.full(lm, np.inf)]).astype(sp.dtype)
+        self.single_observation_space = gym.spaces.Box(low, high, dtype=sp.dtype)
+        self.observation_space = batch_space(self.single_observation_space, env.num_envs)
+
+    def _features(self, obs):
+        from .deviators import target_features
+
+        base = self.env.unwrapped
+        f = target_features(self._mfg, base.k, base.state, base.action_scale)
+        return np.concatenate([obs, f], axis=1).astype(self.single_observation_space.dtype)
+
+    def reset(self, **kwargs):
+        obs, info = self.env.reset(**kwargs)
+        return self._features(obs), info
+
+    def step(self, actions):
+        obs, r, term, trunc, info = self.env.step(actions)
+        return self._features(obs), r, term, trunc, info
+
+
+class VectorPotentialShaping(VectorWrapper):
+    """:class:`agents.deviators.PotentialShaping` for B episodes: r + Φ_{k+1}(x_{k+1}) − Φ_k(x_k)."""
+
+    def __init__(self, env):
+        from .policies import MFGPolicy
+
+        super().__init__(env)
+        self._mfg = MFGPolicy(env.unwrapped.equilibrium)
+        self._phi = None
+
+    def _potential(self) -> np.ndarray:
+        from .deviators import value_potential
+
+        base = self.env.unwrapped
+        return value_potential(self._mfg, base.k, base.state)
+
+    def reset(self, **kwargs):
+        out = self.env.reset(**kwargs)
+        self._phi = self._potential()
+        return out
+
+    def step(self, actions):
+        obs, reward, term, trunc, info = self.env.step(actions)
+        phi = self._potential()
+        shaped = np.asarray(reward, dtype=np.float64) + (phi - self._phi)
+        self._phi = phi
+        return obs, shaped, term, trunc, info
+
+
+class VectorTargetOptions(VectorWrapper):
+    """:class:`agents.target_options.TargetOptions` for B episodes: action (B,) targets, one decision per
+    episode, the option played to the horizon with ``equilibrium_action(target=j)`` for all B at once."""
+
+    def __init__(self, env):
+        super().__init__(env)
+        self.n_targets = env.unwrapped.game.l
+        self.single_action_space = gym.spaces.Discrete(self.n_targets)
+        self.action_space = batch_space(self.single_action_space, env.num_envs)
+
+    def step(self, actions):
+        j = np.asarray(actions).reshape(-1)
+        B = self.num_envs
+        if j.shape != (B,) or not np.issubdtype(j.dtype, np.integer) or j.min() < 0 or j.max() >= self.n_targets:
+            raise ValueError(f"actions must be ({B},) target indices in [0, {self.n_targets}), got {actions!r}")
+        base = self.env.unwrapped
+        total = np.zeros(B)
+        steps = 0
+        while True:
+            obs, r, term, trunc, info = self.env.step(base.equilibrium_action(target=j))
+            total += r
+            steps += 1
+            if (term | trunc).all():
+                break
+        info = dict(info)
+        info.update(option=j.astype(int), _option=np.ones(B, dtype=bool), env_steps=np.full(B, steps),
+                    _env_steps=np.ones(B, dtype=bool))
+        return obs, total, np.ones(B, dtype=bool), np.zeros(B, dtype=bool), info
+
+
+def native_supported(task) -> bool:
+    """Whether :func:`make_native_vec_env` vectorizes every form of ``task`` (else the DummyVecEnv route)."""
+    known = {"target_options", "residual", "shaping", "features"}
+    extra_forms = [f for f in ("hybrid",) if getattr(task, f, False)]
+    return not extra_forms and all(hasattr(task, f) for f in known)
+
+
+def make_native_vec_env(task, n_envs: int, *, reward_scale: float = 1.0):
+    """The native route of :func:`agents.deviators.make_vec_env`: VecMonitor (true returns) then the reward
+    scale over :class:`DeviationSB3VecEnv` over the task's vectorized forms over the vector deviation env
+    (oracle off, autoreset DISABLED)."""
+    from stable_baselines3.common.vec_env import VecMonitor
+
+    from envs.deviation_vector import DeviationVectorEnv
+
+    if not native_supported(task):
+        raise ValueError(f"the task's forms are not vectorized natively: {task!r}; use vectorization='dummy'")
+    venv = DeviationVectorEnv(int(n_envs), autoreset_mode=AutoresetMode.DISABLED,
+                              **task.env_kwargs(oracle=False))
+    if task.target_options:
+        venv = VectorTargetOptions(venv)
+    else:
+        if task.residual is not None:
+            venv = VectorResidualAction(venv, task.residual_scale, base=task.residual)
+        if task.features:
+            venv = VectorEquilibriumFeatures(venv)
+        if task.shaping:
+            venv = VectorPotentialShaping(venv)
+    out = VecMonitor(DeviationSB3VecEnv(venv))
+    if reward_scale != 1.0:
+        out = _VecScaleReward(out, reward_scale)
+    return out
+
+
+def _VecScaleReward(venv, scale: float):
+    from stable_baselines3.common.vec_env import VecEnvWrapper
+
+    class VecScaleReward(VecEnvWrapper):
+        """Rewards × ``scale`` (after VecMonitor, which records the true returns)."""
+
+        def reset(self):
+            return self.venv.reset()
+
+        def step_wait(self):
+            obs, r, done, infos = self.venv.step_wait()
+            return obs, (r * scale).astype(np.float32), done, infos
+
+    return VecScaleReward(venv)
+
+
+# ---------------------------------------------------------------------------- parameter sharing
+class SharedSB3VecEnv(_Lockstep):
+    """N agents × E copies of ``collective_choice_v0`` as N · E SB3 sub-envs (module docstring).
+
+    Args:
+        task: an :class:`agents.shared.SharedTask` (its ``make_env()`` gives each copy, its action scaling and
+            its reward shaping).
+        n_copies: E ≥ 1.
+
+    Attributes:
+        envs: the E ParallelEnvs (stepped through their array API).
+        last_step: the cost parts of the last step, (E N,) arrays ``social``, ``control``, ``terminal``.
+    """
+
+    def __init__(self, task, n_copies: int = 1):
+        from envs.collective_choice.env import CollectiveChoiceEnv
+
+        from .shared import ScaledActions, SharedShaping
+
+        if isinstance(n_copies, bool) or not isinstance(n_copies, int | np.integer) or n_copies < 1:
+            raise ValueError(f"n_copies must be an integer >= 1, got {n_copies!r}")
+        E = int(n_copies)
+        self.envs, bounds, values = [], [], []
+        for _ in range(E):  # loop over copies, each a vectorized N-agent core
+            w = task.make_env()
+            bound, value = None, None
+            while not isinstance(w, CollectiveChoiceEnv):
+                if isinstance(w, ScaledActions):
+                    bound = w.bound
+                elif isinstance(w, SharedShaping):
+                    value = w._values
+                w = w.env
+            self.envs.append(w)
+            bounds.append(bound)
+            values.append(value)
+        base = self.envs[0]
+        self.n_agents = N = base.num_agents_max
+        self.n_copies = E
+        self._scaled = bounds[0] is not None
+        self._bound = bounds[0]
+        self._values = values[0]
+        self._target = base
+        m = base.game.m
+        act = gym.spaces.Box(-1.0, 1.0, shape=(m,), dtype=np.float32) if bounds[0] is not None \
+            else base.action_space(base.possible_agents[0])
+        super().__init__(N * E, base.observation_space(base.possible_agents[0]), act)
+        self._phi = np.zeros((E, N))
+        self.last_step: dict[str, np.ndarray] = {}
+
+    def _potential(self, env) -> np.ndarray:
+        from .deviators import value_potential
+
+        return value_potential(self._values, env.core.k, env.states)
+
+    def reset(self):
+        seeds = self._seed_list()
+        seed = None if seeds is None else seeds[0]
+        obs = []
+        for c, env in enumerate(self.envs):  # loop over copies (SuperSuit's ConcatVecEnv seeds copy c with s + c)
+            env.reset_arrays(seed=None if seed is None else seed + c)
+            obs.append(env.observe())
+            if self._values is not None:
+                self._phi[c] = self._potential(env)
+        self._reset_options()
+        self.reset_infos = [{} for _ in range(self.num_envs)]
+        return np.concatenate(obs)
+
+    def step_wait(self):
+        N, E = self.n_agents, self.n_copies
+        a = np.asarray(self._actions, dtype=np.float64).reshape(E, N, -1)
+        if self._scaled:  # ScaledActions: u = b · clip(a, −1, 1) (then the env's own clip to its bound)
+            a = self._bound * np.clip(a, -1.0, 1.0)
+        obs, rew, done, parts = [], [], np.zeros(N * E, dtype=bool), []
+        infos = [{} for _ in range(N * E)]
+        for c, env in enumerate(self.envs):  # loop over copies: one array step of N agents each
+            o, r, term, trunc, out = env.step_arrays(a[c])
+            if self._values is not None:
+                phi = self._potential(env)
+                r = r + (phi - self._phi[c])
+                self._phi[c] = phi
+            parts.append(out)
+            if term or trunc:
+                sl = slice(c * N, (c + 1) * N)
+                done[sl] = True
+                for i, d in enumerate(infos[sl]):
+                    d["terminal_observation"] = o[i]
+                    d["TimeLimit.truncated"] = bool(trunc and not term)
+                env.reset_arrays()
+                o = env.observe()
+                if self._values is not None:
+                    self._phi[c] = self._potential(env)
+            obs.append(o)
+            rew.append(r)
+        self.last_step = {k: np.concatenate([getattr(p, k) for p in parts]) for k in ("social", "control", "terminal")}
+        return np.concatenate(obs), np.concatenate(rew).astype(np.float32), done, infos
+
+    def render(self, mode: str | None = None):
+        return self.envs[0].render()
+
+    def get_images(self):
+        return [self.envs[0].render()]
+
+    def close(self) -> None:
+        for env in self.envs:
+            env.close()
