@@ -110,12 +110,16 @@ def population_sum_paths(eq, X0: np.ndarray, choice: np.ndarray, agent_types: np
     cell = choice if agent_types is None else agent_types * game.l + choice
     flat = (np.arange(B)[:, None] * cells + cell).ravel()
     counts = np.bincount(flat, minlength=B * cells).reshape(B, cells).astype(np.float64)
+    K1 = g.shape[1]
+    # Σ_c n_c g^c_k as one (B, cells) @ (cells, (K+1) n) product, then (K+1, B, n)
+    out = np.ascontiguousarray((counts @ g.reshape(cells, K1 * n)).reshape(B, K1, n).transpose(1, 0, 2))
     if agent_types is None:
-        S0 = X0.sum(axis=1)
-        return np.einsum("kij,bj->kbi", Phi, S0) + np.einsum("bc,cki->kbi", counts, g)
+        out += np.matmul(X0.sum(axis=1)[None], np.swapaxes(Phi, 1, 2))  # Φ_k Σ_i x_{i,0}
+        return out
     S0 = np.stack([np.bincount(flat, weights=X0[..., i].ravel(), minlength=B * cells) for i in range(n)],
                   axis=-1).reshape(B, cells, n)  # loop over the n state coordinates
-    return np.einsum("ckij,bcj->kbi", Phi, S0) + np.einsum("bc,cki->kbi", counts, g)
+    out += np.einsum("ckij,bcj->kbi", Phi, S0)
+    return out
 
 
 def _affine_maps(eq):
