@@ -54,6 +54,13 @@ The first four modes have the layout of ``collective_choice_v0`` (and of
 
 States and means are in physical units, unbounded (±inf); τ, λ and e_c lie in [0, 1].
 
+Why unbounded: the states of a linear system have no hard limits, and a deviator may go anywhere its
+controls take it. As in Gymnasium's MuJoCo envs, the box states what is possible (−inf … inf) rather
+than a guessed range that a learner could leave; Gymnasium's and SB3's checkers then warn "Box
+observation space minimum value is -infinity": expected here. For learning, normalize the
+observations (the project's learners use SB3's ``VecNormalize``, or Gymnasium's
+``NormalizeObservation``); their typical scale is the population's (the targets at ±20 on paper_binary).
+
 ## Rewards
 
 Minus the deviator's stage cost r_k = −dt (q/2 |x_{d,k} − x̄_k|² + r/2 |u_k|²) at the state before the
@@ -70,6 +77,11 @@ The final step's info (and, where already known, the reset info) also has:
 * ``best_response_cost``: min over the deviator's controls of J_d, exact (the ε oracle);
 * ``exact_gain`` = equilibrium_cost − best_response_cost = ε_d ≥ 0; ``gain`` = equilibrium_cost −
   deviator_cost (final step only); ``recovery`` = gain / exact_gain (NaN if exact_gain = 0).
+
+Scales: rewards are −dt × cost per step (−J summed) and the terminal cost is paid at once, so a
+reward is O(1)–O(10³) on the presets; ``reward_scale=c`` multiplies every reward by c (infos stay in
+cost units); the project's learners instead normalize rewards with ``VecNormalize(norm_reward=True)``
+(γ = 1, finite horizon).
 
 With ``oracle=False`` the three oracle keys (``best_response_target``, ``best_response_cost``,
 ``exact_gain``) and ``recovery`` are absent and :func:`equilibrium.best_responses` is not called at
@@ -148,6 +160,19 @@ report them. The default ``action_scale`` is 1.5 times the largest equilibrium c
 and target over the population's initial states (probability 1 − 10⁻⁹ for Gaussians, exact for
 Empirical) *along this equilibrium* (its path is fixed), not over every split as in the uniform
 case. ``others`` must then have ``rollout(game, X0, agent_types=...)``.
+
+## Rendering
+
+``render_mode="rgb_array"`` (the mode SB3's ``make_vec_env`` passes): an (H, W, 3) uint8 frame with the
+deviator (red diamond), the others (coloured by the target their path ends nearest to), the targets, the
+realized mean x̄_0 … x̄_k (the deviator included) and the anticipated x̂ (matplotlib, Agg; drawn by
+``envs.collective_choice.render``).
+
+## Vectorized
+
+``gymnasium.make_vec(ENV_ID, num_envs=B, vectorization_mode="vector_entry_point", **same kwargs)`` gives
+:class:`envs.deviation_vector.DeviationVectorEnv`: B episodes as (B, ·) arrays, episode b of
+``reset(seed=s)`` being this env's ``reset(seed=s + b)`` (as in a ``SyncVectorEnv``).
 
 ## Version History
 
