@@ -238,7 +238,8 @@ def make_shared_vec_env(task: SharedTask, n_envs: int = 1, seed: int | None = No
     """``n_envs`` copies × N agents as N · n_envs SB3 sub-envs, with VecMonitor and VecNormalize.
 
     ``vectorization="native"`` (default): :class:`agents.vector.SharedSB3VecEnv`, one array step of each
-    copy's vectorized core per call, no per-agent dicts; ``"supersuit"``: the standard PettingZoo route
+    copy's vectorized core per call, no per-agent dicts (a task whose env has other wrappers than
+    ``ScaledActions`` and ``SharedShaping`` falls back to SuperSuit); ``"supersuit"``: the standard PettingZoo route
     (SuperSuit's ``pettingzoo_env_to_vec_env_v1`` + ``concat_vec_envs_v1``). Both play the same episodes,
     seed for seed (copy c reset with seed + c), with the same observations, rewards and dones.
     """
@@ -246,11 +247,15 @@ def make_shared_vec_env(task: SharedTask, n_envs: int = 1, seed: int | None = No
 
     if vectorization not in ("native", "supersuit"):
         raise ValueError(f"vectorization must be 'native' or 'supersuit', got {vectorization!r}")
+    venv = None
     if vectorization == "native":
-        from .vector import SharedSB3VecEnv
+        from .vector import NotVectorizedError, SharedSB3VecEnv
 
-        venv = SharedSB3VecEnv(task, int(n_envs))
-    else:
+        try:
+            venv = SharedSB3VecEnv(task, int(n_envs))
+        except NotVectorizedError:  # a wrapper the adapter does not reproduce: the SuperSuit route
+            venv = None
+    if venv is None:
         import supersuit as ss
 
         venv = ss.pettingzoo_env_to_vec_env_v1(task.make_env())

@@ -37,6 +37,7 @@ from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
 __all__ = [
     "DeviationSB3VecEnv",
+    "NotVectorizedError",
     "SharedSB3VecEnv",
     "VectorEquilibriumFeatures",
     "VectorPotentialShaping",
@@ -338,6 +339,10 @@ def _VecScaleReward(venv, scale: float):
 
 
 # ---------------------------------------------------------------------------- parameter sharing
+class NotVectorizedError(TypeError):
+    """The task's env has a wrapper that the native adapter does not reproduce (use the SuperSuit route)."""
+
+
 class SharedSB3VecEnv(_Lockstep):
     """N agents × E copies of ``collective_choice_v0`` as N · E SB3 sub-envs (module docstring).
 
@@ -364,10 +369,13 @@ class SharedSB3VecEnv(_Lockstep):
             w = task.make_env()
             bound, value = None, None
             while not isinstance(w, CollectiveChoiceEnv):
-                if isinstance(w, ScaledActions):
+                if type(w) is ScaledActions:
                     bound = w.bound
-                elif isinstance(w, SharedShaping):
+                elif type(w) is SharedShaping:
                     value = w._values
+                else:  # a wrapper whose effect this adapter does not reproduce: refuse, never ignore it
+                    raise NotVectorizedError(f"SharedSB3VecEnv reproduces ScaledActions and SharedShaping only; "
+                                             f"the task's env has {type(w).__name__}")
                 w = w.env
             self.envs.append(w)
             bounds.append(bound)

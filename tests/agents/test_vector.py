@@ -90,6 +90,25 @@ def test_shared_adapter_exposes_costs_as_arrays():
         SharedSB3VecEnv(SharedTask(n_agents=3), n_copies=0)
 
 
+def test_shared_adapter_refuses_wrappers_it_does_not_reproduce():
+    from pettingzoo.utils import BaseParallelWrapper
+
+    from agents.vector import NotVectorizedError
+
+    class Other(BaseParallelWrapper):
+        pass
+
+    class Task(SharedTask):
+        def make_env(self, scaled=True, **kw):
+            return Other(super().make_env(scaled, **kw))
+
+    task = Task(n_agents=3, steps=4)
+    with pytest.raises(NotVectorizedError, match="Other"):
+        SharedSB3VecEnv(task, 1)
+    venv = make_shared_vec_env(task, 1, normalize=False)  # falls back to SuperSuit
+    assert not isinstance(venv.venv, SharedSB3VecEnv)
+
+
 def test_deviation_adapter_contract():
     task = DeviationTask(n_agents=4, steps=5, residual=None, shaping=False)
     with pytest.raises(ValueError, match="DISABLED"):
