@@ -13,9 +13,11 @@ Two adapters, both one array step per call (no per-episode env objects, no per-a
   single-env wrappers' own functions (``closed_loop_control``, ``target_features``, ``value_potential``).
   The route is the default of :func:`agents.deviators.make_vec_env`; seeded with s it plays the episodes of
   the ``DummyVecEnv`` route (env b reset with s + b), which stays as the tested fallback.
-* :class:`SharedSB3VecEnv`: parameter sharing. E copies of ``collective_choice_v0`` (their vectorized core,
-  through the env's array API ``reset_arrays`` / ``step_arrays``) exposed as N · E sub-envs (copy c, agent i
-  at index c N + i), with the task's action scaling and reward shaping applied to whole arrays. Default of
+* :class:`SharedSB3VecEnv`: parameter sharing. E copies of ``collective_choice_v0`` exposed as N · E
+  sub-envs (copy c, agent i at index c N + i), stepped as one (E N, ·) array per call: the copies' envs draw
+  the initial states (``reset_arrays``), the step uses the vectorized core's cost and transition functions
+  on all E N rows with each row's copy mean, the env's observation builder, action clipping and truncation,
+  and the task's action scaling and reward shaping on whole arrays. Default of
   :func:`agents.shared.make_shared_vec_env`; the SuperSuit route there (the standard PettingZoo recipe) plays
   the same episodes with the same observations, rewards and dones. Infos are empty dicts (the per-agent
   cost parts of the last step are the arrays ``last_step``); ``terminal_observation`` on the final step.
@@ -27,6 +29,7 @@ also has ``reward_scale`` (rewards −c × cost, infos unscaled).
 
 from __future__ import annotations
 
+import copy
 from typing import Any
 
 import gymnasium as gym
@@ -352,11 +355,15 @@ class SharedSB3VecEnv(_Lockstep):
         n_copies: E ≥ 1.
 
     Attributes:
-        envs: the E ParallelEnvs (stepped through their array API).
+        envs: the E ParallelEnvs: they draw each episode's initial states (``reset_arrays``, their seeded
+            Generators); the E N rows are then stepped here as one array, with the core's cost and transition
+            functions and the env's observation builder, clipping and truncation rule (the envs' own states
+            stay at k = 0; ``render`` is not supported).
         last_step: the cost parts of the last step, (E N,) arrays ``social``, ``control``, ``terminal``.
     """
 
     def __init__(self, task, n_copies: int = 1):
+        from envs.collective_choice import CollectiveChoiceCore
         from envs.collective_choice.env import CollectiveChoiceEnv
 
         from .shared import ScaledActions, SharedShaping
@@ -388,64 +395,95 @@ class SharedSB3VecEnv(_Lockstep):
         self._values = values[0]
         self._target = base
         m = base.game.m
-        act = gym.spaces.Box(-1.0, 1.0, shape=(m,), dtype=np.float32) if bounds[0] is not None \
+        act = gym.spaces.Box(-1.0, 1.0, shape=(m,), dtype=np.float32) if self._scaled \
             else base.action_space(base.possible_agents[0])
         super().__init__(N * E, base.observation_space(base.possible_agents[0]), act)
-        self._phi = np.zeros((E, N))
+        # one core of E N rows for the stateless pieces of the step (costs, transition: the single source of
+        # the reward formula), and the copies' observation builder applied to all rows (modes without
+        # per-copy constants: "local", "mean", with the type one-hot)
+        types = base.core.agent_types
+        self._core = CollectiveChoiceCore(base.game, N * E, types=base.core.types,
+                                          agent_types=None if types is None else np.tile(types, E), check=False)
+        self._obs = copy.copy(base.observation_builder)
+        if self._obs.mode not in ("local", "mean"):
+            raise NotVectorizedError(f"SharedSB3VecEnv supports the 'local' and 'mean' observations, got "
+                                     f"{self._obs.mode!r}")
+        self._X = None
+        self._mean = None
+        self._k = 0
+        self._phi = None
         self.last_step: dict[str, np.ndarray] = {}
 
-    def _potential(self, env) -> np.ndarray:
-        from .deviators import value_potential
-
-        return value_potential(self._values, env.core.k, env.states)
+    def _row_means(self, X: np.ndarray) -> np.ndarray:
+        """(E N, n) each row's copy mean x̄_k (the realized mean of its N agents, as the core computes it)."""
+        N, E = self.n_agents, self.n_copies
+        m = np.add.reduce(X.reshape(E, N, -1), axis=1)
+        m /= N
+        return np.repeat(m, N, axis=0)
 
     def reset(self):
         seeds = self._seed_list()
         seed = None if seeds is None else seeds[0]
-        obs = []
-        for c, env in enumerate(self.envs):  # loop over copies (SuperSuit's ConcatVecEnv seeds copy c with s + c)
-            env.reset_arrays(seed=None if seed is None else seed + c)
-            obs.append(env.observe())
-            if self._values is not None:
-                self._phi[c] = self._potential(env)
+        X0, types = [], []
+        for c, env in enumerate(self.envs):  # loop over copies: each draws its X0 (SuperSuit seeds copy c with s + c)
+            X0.append(env.reset_arrays(seed=None if seed is None else seed + c))
+            types.append(env.core.agent_types)
+        self._X = np.concatenate(X0)
+        if types[0] is not None:
+            t = np.concatenate(types)
+            self._core.set_agent_types(t)
+            self._obs.set_types(t)
+        self._k = 0
+        self._mean = self._row_means(self._X)
+        if self._values is not None:
+            self._phi = self._potential()
         self._reset_options()
         self.reset_infos = [{} for _ in range(self.num_envs)]
-        return np.concatenate(obs)
+        return self._obs.build(self._X, 0, self._mean)
+
+    def _potential(self) -> np.ndarray:
+        from .deviators import value_potential
+
+        return value_potential(self._values, self._k, self._X)
 
     def step_wait(self):
-        N, E = self.n_agents, self.n_copies
-        a = np.asarray(self._actions, dtype=np.float64).reshape(E, N, -1)
-        if self._scaled:  # ScaledActions: u = b · clip(a, −1, 1) (then the env's own clip to its bound)
-            a = self._bound * np.clip(a, -1.0, 1.0)
-        obs, rew, done, parts = [], [], np.zeros(N * E, dtype=bool), []
-        infos = [{} for _ in range(N * E)]
-        for c, env in enumerate(self.envs):  # loop over copies: one array step of N agents each
-            o, r, term, trunc, out = env.step_arrays(a[c])
-            if self._values is not None:
-                phi = self._potential(env)
-                r = r + (phi - self._phi[c])
-                self._phi[c] = phi
-            parts.append(out)
-            if term or trunc:
-                sl = slice(c * N, (c + 1) * N)
-                done[sl] = True
-                for i, d in enumerate(infos[sl]):
-                    d["terminal_observation"] = o[i]
-                    d["TimeLimit.truncated"] = bool(trunc and not term)
-                env.reset_arrays()
-                o = env.observe()
-                if self._values is not None:
-                    self._phi[c] = self._potential(env)
-            obs.append(o)
-            rew.append(r)
-        self.last_step = {k: np.concatenate([getattr(p, k) for p in parts]) for k in ("social", "control", "terminal")}
-        return np.concatenate(obs), np.concatenate(rew).astype(np.float32), done, infos
-
-    def render(self, mode: str | None = None):
-        return self.envs[0].render()
-
-    def get_images(self):
-        return [self.envs[0].render()]
+        if self._X is None:
+            raise RuntimeError("step() called before reset()")
+        base, core = self.envs[0], self._core
+        U = np.array(self._actions, dtype=np.float64).reshape(self.num_envs, -1)
+        if not np.isfinite(U).all():
+            bad = np.flatnonzero(~np.isfinite(U).all(axis=1))
+            raise ValueError(f"actions must be finite: sub-envs {bad[:10].tolist()} have NaN or inf actions")
+        if self._scaled:  # ScaledActions: u = b · clip(a, −1, 1), then the env's own clip to its bound
+            U = self._bound * np.clip(U, -1.0, 1.0)
+        if base.clip_actions:
+            np.minimum(U, base.action_bound, out=U)
+            np.maximum(U, -base.action_bound, out=U)
+        social, control = core.stage_cost(self._X, U, self._mean)
+        X = core.transition(self._X, U)
+        self._k = k = self._k + 1
+        terminated = k >= core.steps
+        terminal = core.terminal_cost(X) if terminated else np.zeros(self.num_envs)
+        rewards = social + control
+        rewards += terminal
+        np.negative(rewards, out=rewards)
+        self._X = X
+        self._mean = self._row_means(X)
+        obs = self._obs.build(X, k, self._mean)
+        if self._values is not None:
+            phi = self._potential()
+            rewards = rewards + (phi - self._phi)
+            self._phi = phi
+        self.last_step = {"social": social, "control": control, "terminal": terminal}
+        truncated = (not terminated) and k >= min(int(base.max_cycles), core.steps)
+        infos = [{} for _ in range(self.num_envs)]
+        done = np.full(self.num_envs, terminated or truncated)
+        if terminated or truncated:  # the copies end together (same K); SB3: reset at once
+            for i, d in enumerate(infos):
+                d["terminal_observation"] = obs[i]
+                d["TimeLimit.truncated"] = bool(truncated)
+            obs = self.reset()
+        return obs, rewards.astype(np.float32), done, infos
 
     def close(self) -> None:
         for env in self.envs:

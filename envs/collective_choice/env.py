@@ -330,6 +330,12 @@ class CollectiveChoiceEnv(ParallelEnv):
         self._choice_list = None if self._choice is None else self._choice.tolist()
         return X
 
+    @property
+    def observation_builder(self):
+        """The :class:`~envs.collective_choice.observations.ObservationBuilder` of this env (its mode, split,
+        anticipated path and type one-hot), for array-level adapters that build observations of many rows."""
+        return self._obs
+
     def observe(self) -> np.ndarray:
         """(N, d) every agent's observation at the current step (the arrays of the observation dicts)."""
         return self._obs.build(self.core.X, self.core.k, self.core.mean)
