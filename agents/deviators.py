@@ -296,11 +296,10 @@ class DeviationTask:
         return p.game() if self.steps is None else p.game(steps=self.steps)
 
     def env_kwargs(self, *, dtype=np.float32, oracle: bool = True) -> dict:
-        """The deviation env's keyword arguments (of the single env and of the vector env alike)."""
-        return dict(n_agents=self.n_agents, game=self.game(), population=_population(self.preset),
-                    initial_states=self.initial_states, x0_seed=self.x0_seed, deviator=self.deviator,
-                    selection=self.selection, observation=self.observation, dtype=dtype,
-                    action_scale=self.action_scale, oracle=oracle)
+        """The deviation env's keyword arguments of this task (besides N), for the single and vector envs."""
+        return dict(game=self.game(), population=_population(self.preset), initial_states=self.initial_states,
+                    x0_seed=self.x0_seed, deviator=self.deviator, selection=self.selection,
+                    observation=self.observation, dtype=dtype, action_scale=self.action_scale, oracle=oracle)
 
     def make_env(self, *, learner_action: bool = True, dtype=np.float32, oracle: bool = True) -> gym.Env:
         """A fresh deviation env with the task's wrappers.
@@ -313,7 +312,7 @@ class DeviationTask:
         """
         from envs.deviation import CollectiveChoiceDeviationEnv
 
-        env = CollectiveChoiceDeviationEnv(**self.env_kwargs(dtype=dtype, oracle=oracle))
+        env = CollectiveChoiceDeviationEnv(self.n_agents, **self.env_kwargs(dtype=dtype, oracle=oracle))
         if learner_action and self.target_options:
             from .target_options import TargetOptions
 

@@ -308,8 +308,8 @@ def make_native_vec_env(task, n_envs: int, *, reward_scale: float = 1.0):
 
     if not native_supported(task):
         raise ValueError(f"the task's forms are not vectorized natively: {task!r}; use vectorization='dummy'")
-    venv = DeviationVectorEnv(int(n_envs), autoreset_mode=AutoresetMode.DISABLED,
-                              **task.env_kwargs(oracle=False))
+    venv = DeviationVectorEnv(int(n_envs), task.n_agents, **task.env_kwargs(oracle=False),
+                              autoreset_mode=AutoresetMode.DISABLED)
     if task.target_options:
         venv = VectorTargetOptions(venv)
     else:

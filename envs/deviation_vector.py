@@ -134,6 +134,14 @@ def _affine_maps(eq):
     return Phi, np.ascontiguousarray(np.swapaxes(g, 0, 1))
 
 
+def _oracle_keys(res, rows=None) -> dict[str, np.ndarray]:
+    """The oracle's info keys (the single env's names) of an ExploitabilityResult, optionally at ``rows``."""
+    sel = slice(None) if rows is None else rows
+    return {"best_response_target": np.asarray(res.best_response_target[sel]).astype(int),
+            "best_response_cost": np.array(res.best_response_cost[sel], dtype=float),
+            "exact_gain": np.array(res.eps[sel], dtype=float)}
+
+
 def _check_num_envs(num_envs) -> int:
     if isinstance(num_envs, bool) or not isinstance(num_envs, int | np.integer) or num_envs < 1:
         raise ValueError(f"num_envs must be an integer >= 1, got {num_envs!r}")
@@ -270,7 +278,7 @@ class DeviationVectorEnv(VectorEnv):
             X0d = X[0, d]
             z0 = (X[0].sum(axis=0) - X0d) / (N - 1)
             eq_cost = costs[d]
-            br = None if res is None else (res.best_response_cost[d], res.best_response_target[d], res.eps[d])
+            br = None if res is None else _oracle_keys(res, d)
             types_all = None
         else:
             X0 = self._X0
@@ -302,7 +310,7 @@ class DeviationVectorEnv(VectorEnv):
             z0 = (X0.sum(axis=1) - X0d) / (N - 1)
             if self.oracle:
                 r = deviator_best_responses(game, Xd, Ud, others_sum, N, **tkw)
-                eq_cost, br = r.equilibrium_cost, (r.best_response_cost, r.best_response_target, r.eps)
+                eq_cost, br = r.equilibrium_cost, _oracle_keys(r)
             else:  # J_d of the joint trajectory against its own episode's mean (Game.cost)
                 eq_cost = game.cost(Xd, Ud, mean=(others_sum + Xd) / N, **tkw)
                 br = None
@@ -390,14 +398,10 @@ class DeviationVectorEnv(VectorEnv):
     def _info(self, final: bool) -> dict:
         """The single env's summary keys (``CollectiveChoiceDeviationEnv._summary``) as masked arrays."""
         ep, B = self._ep, self.num_envs
-        info = {"deviator": ep["deviator"].astype(int), "equilibrium_target": ep["equilibrium_target"].astype(int)}
+        info = {"deviator": ep["deviator"].astype(int), "equilibrium_target": ep["equilibrium_target"].astype(int),
+                "equilibrium_cost": ep["equilibrium_cost"].copy()}
         if ep["br"] is not None:
-            bc, bt, eps = ep["br"]
-            info["best_response_target"] = np.asarray(bt).astype(int)
-        info["equilibrium_cost"] = ep["equilibrium_cost"].copy()
-        if ep["br"] is not None:
-            info["best_response_cost"] = np.array(bc, dtype=float)
-            info["exact_gain"] = np.array(eps, dtype=float)
+            info.update({k: v.copy() for k, v in ep["br"].items()})
         if self.nonuniform:
             info["deviator_type"] = ep["types_d"].astype(int)
         if final:

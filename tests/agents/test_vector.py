@@ -112,8 +112,9 @@ def test_shared_adapter_refuses_wrappers_it_does_not_reproduce():
 def test_deviation_adapter_contract():
     task = DeviationTask(n_agents=4, steps=5, residual=None, shaping=False)
     with pytest.raises(ValueError, match="DISABLED"):
-        DeviationSB3VecEnv(DeviationVectorEnv(2, **task.env_kwargs(oracle=False)))
-    venv = DeviationSB3VecEnv(DeviationVectorEnv(2, autoreset_mode=AutoresetMode.DISABLED, **task.env_kwargs()))
+        DeviationSB3VecEnv(DeviationVectorEnv(2, task.n_agents, **task.env_kwargs(oracle=False)))
+    venv = DeviationSB3VecEnv(DeviationVectorEnv(2, task.n_agents, autoreset_mode=AutoresetMode.DISABLED,
+                                                 **task.env_kwargs()))
     venv.seed(11)
     venv.reset()
     assert venv.reset_infos[1]["deviator"] in range(4) and "exact_gain" in venv.reset_infos[1]
