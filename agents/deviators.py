@@ -40,6 +40,7 @@ import numpy as np
 
 from . import _sb3
 from .evaluation import PairedEvaluation, paired_evaluation
+from .forms import RESIDUAL_BASES, closed_loop_control, target_features, value_potential
 from .profiles import TrainingProfile
 from .profiles import profile as get_profile
 
@@ -51,37 +52,10 @@ __all__ = [
     "EquilibriumFeatures",
     "PotentialShaping",
     "ResidualAction",
-    "closed_loop_control",
     "evaluate_deviator",
     "evaluate_policy_deviation",
-    "target_features",
     "train_deviator",
-    "value_potential",
 ]
-
-
-def closed_loop_control(mfg, k: int, X: np.ndarray) -> np.ndarray:
-    """(B, m) u = −K_k x − k_k^{j*}, j* = argmin_j V_k^j(x): the equilibrium feedback with the target re-chosen
-    at step k (``ResidualAction``'s "closed_loop" base; X (B, n), k clamped to K − 1)."""
-    k = min(int(k), mfg.game.steps - 1)
-    j = np.argmin(mfg.values(k, X), axis=1)
-    return -X @ mfg.gains[k].T - mfg.feedforward[k, j]
-
-
-def value_potential(mfg, k: int, X: np.ndarray) -> np.ndarray:
-    """(B,) Φ_k(x) = −min_j V_k^j(x), Φ_K ≡ 0, with the value functions V of a
-    :class:`~agents.policies.LinearFeedbackPolicy` ``mfg`` (the potential of ``PotentialShaping`` and of
-    ``agents.shared.SharedShaping``; X (B, n))."""
-    if k >= mfg.game.steps:
-        return np.zeros(X.shape[0])
-    return -np.min(mfg.values(k, X), axis=1)
-
-
-def target_features(mfg, k: int, X: np.ndarray, action_scale) -> np.ndarray:
-    """(B, l m) the equilibrium feedback towards every target, (−K_k x − k_k^j) / b (``EquilibriumFeatures``)."""
-    k = min(int(k), mfg.game.steps - 1)
-    u = -(X @ mfg.gains[k].T)[:, None, :] - mfg.feedforward[k][None]  # (B, l, m)
-    return (u / action_scale).reshape(X.shape[0], -1)
 
 
 class ResidualAction(gym.ActionWrapper):
@@ -110,7 +84,7 @@ class ResidualAction(gym.ActionWrapper):
     ρ = ``scale`` (scalar or (m,)); the env clips a_eq + ρ a to [−1, 1] and scales to physical units.
     """
 
-    BASES = ("feedback", "closed_loop", "nominal")
+    BASES = RESIDUAL_BASES
 
     def __init__(self, env: gym.Env, scale=1.0, base: str = "feedback"):
         super().__init__(env)

@@ -71,6 +71,11 @@ class ScaledActions(BaseParallelWrapper):
                                                                  bound.shape).copy()
         self._space = spaces.Box(-1.0, 1.0, shape=(base.game.m,), dtype=np.float32)
 
+    @property
+    def array_form(self) -> dict:
+        """What an array-level adapter (``agents.vector.SharedSB3VecEnv``) must reproduce: u = b · clip(a)."""
+        return {"bound": self.bound}
+
     def action_space(self, agent):
         self.env.action_space(agent)  # validates the agent name
         return self._space
@@ -108,8 +113,13 @@ class SharedShaping(BaseParallelWrapper):
         self._values = values_policy
         self._phi: np.ndarray | None = None
 
+    @property
+    def array_form(self) -> dict:
+        """What an array-level adapter (``agents.vector.SharedSB3VecEnv``) must reproduce: the potential's values."""
+        return {"values": self._values}
+
     def _potential(self) -> np.ndarray:
-        from .deviators import value_potential
+        from .forms import value_potential
 
         base = self.env.unwrapped
         return value_potential(self._values, base.core.k, base.states)

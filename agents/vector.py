@@ -38,6 +38,8 @@ from gymnasium.vector import AutoresetMode, VectorWrapper
 from gymnasium.vector.utils import batch_space
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
+from .forms import RESIDUAL_BASES, closed_loop_control, target_features, value_potential
+
 __all__ = [
     "DeviationSB3VecEnv",
     "NotVectorizedError",
@@ -161,12 +163,11 @@ class VectorResidualAction(VectorWrapper):
     """:class:`agents.deviators.ResidualAction` for B episodes: action a_eq + ρ ⊙ clip(a, −1, 1), (B, m)."""
 
     def __init__(self, env, scale=1.0, base: str = "feedback"):
-        from .deviators import ResidualAction
         from .policies import MFGPolicy
 
         super().__init__(env)
-        if base not in ResidualAction.BASES:
-            raise ValueError(f"base must be one of {ResidualAction.BASES}, got {base!r}")
+        if base not in RESIDUAL_BASES:
+            raise ValueError(f"base must be one of {RESIDUAL_BASES}, got {base!r}")
         m = env.single_action_space.shape[0]
         self.scale = np.broadcast_to(np.asarray(scale, dtype=np.float64), (m,)).copy()
         if not np.all(np.isfinite(self.scale)) or np.any(self.scale <= 0):
@@ -186,8 +187,6 @@ class VectorResidualAction(VectorWrapper):
         return out
 
     def base_action(self) -> np.ndarray:
-        from .deviators import closed_loop_control
-
         base = self.env.unwrapped
         if self.base == "feedback":
             return base.equilibrium_action()
@@ -217,8 +216,6 @@ class VectorEquilibriumFeatures(VectorWrapper):
         self.observation_space = batch_space(self.single_observation_space, env.num_envs)
 
     def _features(self, obs):
-        from .deviators import target_features
-
         base = self.env.unwrapped
         f = target_features(self._mfg, base.k, base.state, base.action_scale)
         return np.concatenate([obs, f], axis=1).astype(self.single_observation_space.dtype)
@@ -243,8 +240,6 @@ class VectorPotentialShaping(VectorWrapper):
         self._phi = None
 
     def _potential(self) -> np.ndarray:
-        from .deviators import value_potential
-
         base = self.env.unwrapped
         return value_potential(self._mfg, base.k, base.state)
 
@@ -366,8 +361,6 @@ class SharedSB3VecEnv(_Lockstep):
         from envs.collective_choice import CollectiveChoiceCore
         from envs.collective_choice.env import CollectiveChoiceEnv
 
-        from .shared import ScaledActions, SharedShaping
-
         if isinstance(n_copies, bool) or not isinstance(n_copies, int | np.integer) or n_copies < 1:
             raise ValueError(f"n_copies must be an integer >= 1, got {n_copies!r}")
         E = int(n_copies)
@@ -376,13 +369,16 @@ class SharedSB3VecEnv(_Lockstep):
             w = task.make_env()
             bound, value = None, None
             while not isinstance(w, CollectiveChoiceEnv):
-                if type(w) is ScaledActions:
-                    bound = w.bound
-                elif type(w) is SharedShaping:
-                    value = w._values
-                else:  # a wrapper whose effect this adapter does not reproduce: refuse, never ignore it
-                    raise NotVectorizedError(f"SharedSB3VecEnv reproduces ScaledActions and SharedShaping only; "
-                                             f"the task's env has {type(w).__name__}")
+                # wrappers declare what the adapter must reproduce (an ``array_form`` property of their own class:
+                # wrappers forward unknown attributes to the env they wrap); any other wrapper is refused
+                prop = type(w).__dict__.get("array_form")
+                form = prop.fget(w) if isinstance(prop, property) else None
+                if not isinstance(form, dict) or set(form) - {"bound", "values"}:
+                    raise NotVectorizedError("SharedSB3VecEnv reproduces wrappers with an array_form ('bound': "
+                                             "action scaling, 'values': potential shaping) only; the task's env "
+                                             f"has {type(w).__name__}")
+                bound = form.get("bound", bound)
+                value = form.get("values", value)
                 w = w.env
             self.envs.append(w)
             bounds.append(bound)
@@ -442,8 +438,6 @@ class SharedSB3VecEnv(_Lockstep):
         return self._obs.build(self._X, 0, self._mean)
 
     def _potential(self) -> np.ndarray:
-        from .deviators import value_potential
-
         return value_potential(self._values, self._k, self._X)
 
     def step_wait(self):
