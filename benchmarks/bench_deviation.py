@@ -116,7 +116,7 @@ def peer_vector_rate(make, B: int, min_time: float, chunk: int = 50) -> float:
     return n / dt
 
 
-def ppo_rates(n_envs: int, timesteps: int) -> dict[str, float]:
+def ppo_rates(n_envs: int, timesteps: int, repeats: int = 2) -> dict[str, float]:
     """SB3 PPO training steps/s (learn() wall time) on the vector deviation env and on Pendulum-v1."""
     from stable_baselines3 import PPO
     from stable_baselines3.common.env_util import make_vec_env as sb3_make_vec_env
@@ -134,12 +134,13 @@ def ppo_rates(n_envs: int, timesteps: int) -> dict[str, float]:
         "Deviation-v0 DummyVecEnv, bare env": lambda: deviation_vec_env(
             DeviationTask(n_agents=100, **PLAIN_FORM), n_envs, 0, normalize=False, vectorization="dummy"),
     }
-    out = {}
-    for name, make in envs.items():
-        model = PPO("MlpPolicy", make(), **kw)
-        t0 = time.perf_counter()
-        model.learn(total_timesteps=timesteps)
-        out[name] = model.num_timesteps / (time.perf_counter() - t0)
+    out = dict.fromkeys(envs, 0.0)
+    for _ in range(repeats):  # the contenders alternate, best of ``repeats``: load affects them alike
+        for name, make in envs.items():
+            model = PPO("MlpPolicy", make(), **kw)
+            t0 = time.perf_counter()
+            model.learn(total_timesteps=timesteps)
+            out[name] = max(out[name], model.num_timesteps / (time.perf_counter() - t0))
     return out
 
 
@@ -150,15 +151,16 @@ def main(argv=None) -> None:
     ap.add_argument("--n-agents", type=int, default=100, help="N of the vector-env rows")
     ap.add_argument("--ppo-timesteps", type=int, default=8 * 256 * 3, help="PPO training steps per row")
     ap.add_argument("--n-envs", type=int, default=8, help="n_envs of the PPO rows")
+    ap.add_argument("--repeats", type=int, default=2, help="PPO rows: best of this many alternating runs")
     ap.add_argument("--skip-single", action="store_true", help="skip the single-env rows")
     ap.add_argument("--skip-ppo", action="store_true", help="skip the PPO rows")
     args = ap.parse_args(argv)
     vector_rows(args)
     if not args.skip_ppo:
-        rates = ppo_rates(args.n_envs, args.ppo_timesteps)
+        rates = ppo_rates(args.n_envs, args.ppo_timesteps, args.repeats)
         peer = rates["Pendulum-v1 (DummyVecEnv)"]
         print(f"\nSB3 PPO end to end, n_envs = {args.n_envs}, n_steps = 256, batch 256, 4 epochs, "
-              f"{args.ppo_timesteps} steps (aim: deviation >= 1.0x Pendulum)")
+              f"{args.ppo_timesteps} steps, best of {args.repeats} (aim: deviation >= 1.0x Pendulum)")
         print("| env | PPO steps/s | / Pendulum-v1 |")
         print("|---|---:|---:|")
         for name, r in rates.items():

@@ -81,6 +81,7 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
+from equilibrium._blas import single_threaded_blas
 from equilibrium.oracle import deviator_best_responses
 from equilibrium.oracle.sweep import _closed_loop_affine
 
@@ -247,6 +248,13 @@ class DeviationVectorEnv(VectorEnv):
         return v.astype(dtype)
 
     def _new_episodes(self, options: dict) -> None:
+        # the reset's products have inner dimension n or l (e.g. (B N, n) @ (n, l) basin scores): one OpenBLAS
+        # thread is faster, and on a loaded machine several times faster, than spinning up its thread pool
+        with single_threaded_blas():
+            self._draw_and_solve(options)
+
+    def _draw_and_solve(self, options: dict) -> None:
+        """The B new episodes: per-slot draws, then every batched pass (module docstring)."""
         B, N, n, K = self.num_envs, self.n_agents, self._n, self._K
         single, game, eq = self.single_env, self.game, self.equilibrium
         dev_opt = options.get("deviator", self.fixed_deviator)
