@@ -9,7 +9,9 @@ obs, info = venv.reset(seed=0)                       # obs (B, d)
 obs, rewards, terminated, truncated, info = venv.step(venv.unwrapped.equilibrium_action())   # (B, m)
 ```
 
-Same keyword arguments, spaces, rewards and infos as the single env :class:`envs.deviation.CollectiveChoiceDeviationEnv`
+(``vectorization_mode`` may be omitted: Gymnasium then uses the registered vector entry point; ``"sync"``
+gives a ``SyncVectorEnv`` of single envs, which plays the same episodes.) Same keyword arguments, spaces,
+rewards and infos as the single env :class:`envs.deviation.CollectiveChoiceDeviationEnv`
 (its module docstring is the reference; this one states only what differs), plus ``num_envs`` = B ≥ 1 and
 ``autoreset_mode``.
 

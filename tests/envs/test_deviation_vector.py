@@ -318,3 +318,30 @@ def test_memory_4096_episodes_of_1000_agents():
     finally:
         tracemalloc.stop()
     assert peak < 1e9, f"peak {peak / 1e9:.2f} GB"
+
+
+def test_infos_match_gymnasiums_sync_vector_env():
+    """Keys, ``_key`` masks and dtypes of the infos are those Gymnasium's SyncVectorEnv builds from single envs."""
+    kw = small(n_agents=6, steps=8)
+    B = 3
+    native = gym.make_vec(ENV_ID, num_envs=B, vectorization_mode="vector_entry_point", **kw)
+    sync = gym.make_vec(ENV_ID, num_envs=B, vectorization_mode="sync", **kw)
+    i_n, i_s = native.reset(seed=4)[1], sync.reset(seed=4)[1]
+    for _ in range(2):  # the reset infos, then two episodes' final and autoreset infos
+        pairs = [(i_n, i_s)]
+        for _ in range(8):
+            a = native.unwrapped.equilibrium_action()
+            i_n = native.step(a)[4]
+            i_s = sync.step(np.stack([e.unwrapped.equilibrium_action() for e in sync.envs]))[4]
+            pairs.append((i_n, i_s))
+        zeros = np.zeros((B, kw["game"].m))
+        i_n, i_s = native.step(zeros)[4], sync.step(zeros)[4]
+        pairs.append((i_n, i_s))
+        for got, ref in pairs:
+            assert set(got) == set(ref)
+            for key, val in ref.items():
+                assert got[key].dtype == val.dtype, key
+                if key.startswith("_"):
+                    np.testing.assert_array_equal(got[key], val)
+                elif np.issubdtype(val.dtype, np.integer):
+                    np.testing.assert_array_equal(got[key], val, err_msg=key)
