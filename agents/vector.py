@@ -41,6 +41,7 @@ from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 from .forms import RESIDUAL_BASES, closed_loop_control, target_features, value_potential
 
 __all__ = [
+    "ARRAY_FORM_KEYS",
     "DeviationSB3VecEnv",
     "NotVectorizedError",
     "SharedSB3VecEnv",
@@ -337,6 +338,13 @@ def _VecScaleReward(venv, scale: float):
 
 
 # ---------------------------------------------------------------------------- parameter sharing
+ARRAY_FORM_KEYS = ("bound", "actions", "values")
+"""What a ParallelEnv wrapper may declare in its ``array_form`` for :class:`SharedSB3VecEnv`:
+``bound`` b (actions in [−1, 1], u = b · clip(a, −1, 1)), ``actions`` a map (k, X (N, n), a (N, m)) ↦ U (N, m)
+of one copy's learner actions to physical controls (instead of ``bound``), ``values`` a
+:class:`~agents.policies.LinearFeedbackPolicy` whose potential −min_j V_k^j shapes the rewards."""
+
+
 class NotVectorizedError(TypeError):
     """The task's env has a wrapper that the native adapter does not reproduce (use the SuperSuit route)."""
 
@@ -364,29 +372,31 @@ class SharedSB3VecEnv(_Lockstep):
         if isinstance(n_copies, bool) or not isinstance(n_copies, int | np.integer) or n_copies < 1:
             raise ValueError(f"n_copies must be an integer >= 1, got {n_copies!r}")
         E = int(n_copies)
-        self.envs, bounds, values = [], [], []
+        self.envs, bounds, values, self._action_maps = [], [], [], []
         for _ in range(E):  # loop over copies, each a vectorized N-agent core
             w = task.make_env()
-            bound, value = None, None
+            bound, value, action_map = None, None, None
             while not isinstance(w, CollectiveChoiceEnv):
                 # wrappers declare what the adapter must reproduce (an ``array_form`` property of their own class:
                 # wrappers forward unknown attributes to the env they wrap); any other wrapper is refused
                 prop = type(w).__dict__.get("array_form")
                 form = prop.fget(w) if isinstance(prop, property) else None
-                if not isinstance(form, dict) or set(form) - {"bound", "values"}:
-                    raise NotVectorizedError("SharedSB3VecEnv reproduces wrappers with an array_form ('bound': "
-                                             "action scaling, 'values': potential shaping) only; the task's env "
-                                             f"has {type(w).__name__}")
+                if not isinstance(form, dict) or set(form) - set(ARRAY_FORM_KEYS) or \
+                        ((action_map is not None or bound is not None) and ({"bound", "actions"} & set(form))):
+                    raise NotVectorizedError(f"SharedSB3VecEnv reproduces wrappers with an array_form {ARRAY_FORM_KEYS}"
+                                             f" (one action form); the task's env has {type(w).__name__}")
                 bound = form.get("bound", bound)
+                action_map = form.get("actions", action_map)
                 value = form.get("values", value)
                 w = w.env
             self.envs.append(w)
             bounds.append(bound)
             values.append(value)
+            self._action_maps.append(action_map)
         base = self.envs[0]
         self.n_agents = N = base.num_agents_max
         self.n_copies = E
-        self._scaled = bounds[0] is not None
+        self._scaled = bounds[0] is not None or self._action_maps[0] is not None
         self._bound = bounds[0]
         self._values = values[0]
         self._target = base
@@ -448,7 +458,11 @@ class SharedSB3VecEnv(_Lockstep):
         if not np.isfinite(U).all():
             bad = np.flatnonzero(~np.isfinite(U).all(axis=1))
             raise ValueError(f"actions must be finite: sub-envs {bad[:10].tolist()} have NaN or inf actions")
-        if self._scaled:  # ScaledActions: u = b · clip(a, −1, 1), then the env's own clip to its bound
+        if self._action_maps[0] is not None:  # a wrapper's own map, per copy (it may use the copy's mean)
+            N, k = self.n_agents, self._k
+            U = np.concatenate([f(k, self._X[c * N:(c + 1) * N], U[c * N:(c + 1) * N])
+                                for c, f in enumerate(self._action_maps)])  # loop over copies
+        elif self._scaled:  # ScaledActions: u = b · clip(a, −1, 1), then the env's own clip to its bound
             U = self._bound * np.clip(U, -1.0, 1.0)
         if base.clip_actions:
             np.minimum(U, base.action_bound, out=U)

@@ -109,6 +109,39 @@ def test_shared_adapter_refuses_wrappers_it_does_not_reproduce():
     assert not isinstance(venv.venv, SharedSB3VecEnv)
 
 
+def test_shared_adapter_action_map_protocol():
+    """A wrapper declaring ``array_form = {"actions": f}`` is reproduced row for row (here: a residual around
+    the population mean, which needs each copy's own states)."""
+    from agents.shared import ScaledActions
+
+    class AroundMean(ScaledActions):
+        def _map(self, k, X, a):
+            return self.bound * np.clip(0.1 * (X.mean(axis=0) - X) / self.bound + np.clip(a, -1, 1), -1, 1)
+
+        @property
+        def array_form(self):
+            return {"actions": self._map}
+
+        def step(self, actions):
+            base = self.env.unwrapped
+            names = base.possible_agents
+            A = np.stack([np.asarray(actions[n], dtype=np.float64) for n in names])
+            U = self._map(base.core.k, np.asarray(base.states), A)
+            return self.env.step(dict(zip(names, U, strict=True)))
+
+    class Task(SharedTask):
+        def make_env(self, scaled=True, **kw):
+            env = super().make_env(scaled=False, **kw)
+            return AroundMean(env, self.action_scale) if scaled else env
+
+    task = Task(n_agents=4, steps=6, shaping=None)
+    native = make_shared_vec_env(task, 2, seed=1, normalize=False)
+    assert isinstance(native.venv, SharedSB3VecEnv)
+    ss = make_shared_vec_env(task, 2, seed=1, normalize=False, vectorization="supersuit")
+    native.action_space.seed(0)
+    assert_same_route(native, ss, 14, rtol=0, exact=True)
+
+
 def test_deviation_adapter_contract():
     task = DeviationTask(n_agents=4, steps=5, residual=None, shaping=False)
     with pytest.raises(ValueError, match="DISABLED"):
