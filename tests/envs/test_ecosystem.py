@@ -143,3 +143,18 @@ def test_pettingzoo_api_and_array_api_agree():
         b.step_arrays(np.zeros((5, 2)))
     with pytest.raises(ValueError, match="U must be finite"):
         b.step_arrays(np.full((6, 2), np.nan))
+
+
+def test_gymnasium_vector_wrappers_on_the_vector_env():
+    """Gymnasium's own vector wrappers (they read metadata["autoreset_mode"]) work unchanged."""
+    p = preset("paper_binary")
+    venv = gym.make_vec(ENV_ID, num_envs=4, vectorization_mode="vector_entry_point", n_agents=5,
+                        game=p.game(steps=12), population=p.population())
+    venv = gym.wrappers.vector.RecordEpisodeStatistics(venv)
+    venv = gym.wrappers.vector.NormalizeObservation(venv)
+    venv.reset(seed=0)
+    for _ in range(12):
+        _, _, term, _, info = venv.step(np.zeros((4, 2)))
+    assert term.all()
+    np.testing.assert_allclose(info["episode"]["r"], -info["deviator_cost"], rtol=1e-12)
+    np.testing.assert_array_equal(info["episode"]["l"], 12)
