@@ -21,6 +21,9 @@ Two adapters, both one array step per call (no per-episode env objects, no per-a
   :func:`agents.shared.make_shared_vec_env`; the SuperSuit route there (the standard PettingZoo recipe) plays
   the same episodes with the same observations, rewards and dones. Infos are empty dicts (the per-agent
   cost parts of the last step are the arrays ``last_step``); ``terminal_observation`` on the final step.
+  The task's ParallelEnv wrappers declare what the adapter reproduces (an ``array_form`` property,
+  :data:`ARRAY_FORM_KEYS`: ``ScaledActions`` and ``SharedShaping`` do); a task with any other wrapper raises
+  :class:`NotVectorizedError`, and ``make_shared_vec_env`` then takes the SuperSuit route.
 
 Normalization used by the project's learners: SB3's ``VecNormalize`` (observations, and rewards with
 ``norm_reward``) on top of either adapter, its statistics frozen and saved with the model; the deviation env
