@@ -40,6 +40,7 @@ import numpy as np
 
 from . import _sb3
 from .evaluation import PairedEvaluation, paired_evaluation
+from .forms import RESIDUAL_BASES, closed_loop_control, target_features, value_potential
 from .profiles import TrainingProfile
 from .profiles import profile as get_profile
 
@@ -83,7 +84,7 @@ class ResidualAction(gym.ActionWrapper):
     ρ = ``scale`` (scalar or (m,)); the env clips a_eq + ρ a to [−1, 1] and scales to physical units.
     """
 
-    BASES = ("feedback", "closed_loop", "nominal")
+    BASES = RESIDUAL_BASES
 
     def __init__(self, env: gym.Env, scale=1.0, base: str = "feedback"):
         super().__init__(env)
@@ -116,11 +117,8 @@ class ResidualAction(gym.ActionWrapper):
         if self.base == "feedback":
             return env.equilibrium_action()
         if self.base == "closed_loop":
-            k = min(env.k, env.game.steps - 1)
-            x = env.state[None]
-            theta = np.array([env.deviator_type])
-            j = int(np.argmin(self._mfg.values(k, x, agent_types=theta), axis=1)[0])
-            return self._mfg.target_controls(k, x, agent_types=theta)[0, j] / env.action_scale
+            return closed_loop_control(self._mfg, env.k, env.state[None],
+                                       agent_types=np.array([env.deviator_type]))[0] / env.action_scale
         return self._nominal[min(env.k, len(self._nominal) - 1)]
 
     def action(self, action):
@@ -154,10 +152,8 @@ class EquilibriumFeatures(gym.ObservationWrapper):
 
     def features(self) -> np.ndarray:
         base = self.env.unwrapped
-        k = min(base.k, base.game.steps - 1)
-        x = base.state
-        u = self._mfg.target_controls(k, x[None], agent_types=np.array([base.deviator_type]))[0]  # (l, m)
-        return (u / base.action_scale).ravel()
+        return target_features(self._mfg, base.k, base.state[None], base.action_scale,
+                               agent_types=np.array([base.deviator_type]))[0]
 
     def observation(self, observation):
         return np.concatenate([observation, self.features()]).astype(self.observation_space.dtype)
@@ -185,9 +181,7 @@ class PotentialShaping(gym.Wrapper):
 
     def _potential(self) -> float:
         env = self.env.unwrapped
-        if env.k >= env.game.steps:
-            return 0.0
-        return -float(np.min(self._mfg.values(env.k, env.state[None], agent_types=np.array([env.deviator_type]))))
+        return float(value_potential(self._mfg, env.k, env.state[None], agent_types=np.array([env.deviator_type]))[0])
 
     def reset(self, **kwargs):
         out = self.env.reset(**kwargs)
@@ -277,6 +271,12 @@ class DeviationTask:
         p = get_preset(self.preset)
         return p.game() if self.steps is None else p.game(steps=self.steps)
 
+    def env_kwargs(self, *, dtype=np.float32, oracle: bool = True) -> dict:
+        """The deviation env's keyword arguments of this task (besides N), for the single and vector envs."""
+        return dict(game=self.game(), population=_population(self.preset), initial_states=self.initial_states,
+                    x0_seed=self.x0_seed, deviator=self.deviator, selection=self.selection,
+                    observation=self.observation, dtype=dtype, action_scale=self.action_scale, oracle=oracle)
+
     def make_env(self, *, learner_action: bool = True, dtype=np.float32, oracle: bool = True) -> gym.Env:
         """A fresh deviation env with the task's wrappers.
 
@@ -288,11 +288,7 @@ class DeviationTask:
         """
         from envs.deviation import CollectiveChoiceDeviationEnv
 
-        env = CollectiveChoiceDeviationEnv(
-            self.n_agents, game=self.game(), population=_population(self.preset),
-            initial_states=self.initial_states, x0_seed=self.x0_seed, deviator=self.deviator,
-            selection=self.selection, observation=self.observation, dtype=dtype, action_scale=self.action_scale,
-            oracle=oracle)
+        env = CollectiveChoiceDeviationEnv(self.n_agents, **self.env_kwargs(dtype=dtype, oracle=oracle))
         if learner_action and self.target_options:
             from .target_options import TargetOptions
 
@@ -313,8 +309,15 @@ def _population(name: str):
 
 
 def make_vec_env(task: DeviationTask, n_envs: int, seed: int | None, *, normalize: bool = True,
-                 norm_reward: bool = True, reward_scale: float = 1.0, gamma: float = 1.0, env=None):
-    """DummyVecEnv of ``n_envs`` deviation envs (Monitor-wrapped), seeded seed, seed+1, …, + VecNormalize.
+                 norm_reward: bool = True, reward_scale: float = 1.0, gamma: float = 1.0, env=None,
+                 vectorization: str = "native"):
+    """``n_envs`` deviation episodes for SB3, seeded seed, seed+1, …, + VecNormalize.
+
+    ``vectorization="native"`` (default): one natively vectorized env (:mod:`envs.deviation_vector`)
+    behind :class:`agents.vector.DeviationSB3VecEnv`, with the task's forms vectorized
+    (:func:`agents.vector.make_native_vec_env`; the same episodes as the DummyVecEnv route, seed for
+    seed). Forms it does not vectorize, or a given ``env``, use the ``"dummy"`` route: a
+    ``DummyVecEnv`` of ``n_envs`` Monitor-wrapped single envs (the tested fallback).
 
     The envs are built without the ε oracle (``oracle=False``): training needs only the rewards.
 
@@ -324,6 +327,19 @@ def make_vec_env(task: DeviationTask, n_envs: int, seed: int | None, *, normaliz
     """
     from stable_baselines3.common.monitor import Monitor
     from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+
+    if vectorization not in ("native", "dummy"):
+        raise ValueError(f"vectorization must be 'native' or 'dummy', got {vectorization!r}")
+    if vectorization == "native" and env is None:
+        from .vector import make_native_vec_env, native_supported
+
+        if native_supported(task):
+            venv = make_native_vec_env(task, int(n_envs), reward_scale=reward_scale)
+            if seed is not None:
+                venv.seed(seed)
+            if normalize:
+                venv = VecNormalize(venv, norm_obs=True, norm_reward=norm_reward, gamma=gamma)
+            return venv
 
     def factory(i):
         def make():

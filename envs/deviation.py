@@ -25,6 +25,40 @@ __all__ = ["ENV_ID", "MODES", "CollectiveChoiceDeviationEnv"]
 ENV_ID = "collective_choice/Deviation-v0"
 MODES = tuple(LAYOUTS)  # local, mean, paper, full, target
 
+def fill_observations(obs: np.ndarray, slices: dict[str, slice], *, x, tau, mean=None, z0=None, split=None,
+                      anticipated=None, target=None) -> np.ndarray:
+    """Fill the rows of ``obs`` (B, size) with B deviation observations laid out by ``slices``
+    (``envs.collective_choice.observations.field_slices`` of the mode: the one layout table).
+
+    The single env (B = 1) and :mod:`envs.deviation_vector` both build their observations here.
+
+    Args:
+        x: (B, n) the deviators' states; tau: k/K (scalar or (B,)); mean: (B, n) x̄_k; z0: (B, n) the
+            others' initial mean; split: (l,) λ; anticipated: (n,) x̂_k; target: (B,) integer equilibrium
+            targets (mode "target"). Fields the layout does not have are ignored.
+    """
+    obs[:, slices["x"]] = x
+    obs[:, slices["tau"]] = np.reshape(tau, (-1, 1))
+    if "mean" in slices:
+        obs[:, slices["mean"]] = mean
+    if "others0" in slices:
+        obs[:, slices["others0"]] = z0
+        obs[:, slices["split"]] = split
+    if "anticipated" in slices:
+        obs[:, slices["anticipated"]] = anticipated
+    if "target" in slices:
+        obs[:, slices["target"]] = 0.0
+        obs[np.arange(obs.shape[0]), slices["target"].start + np.asarray(target)] = 1.0
+    return obs
+
+
+def check_reward_scale(reward_scale) -> float:
+    """``reward_scale`` as a positive finite float (rewards are −reward_scale × the step's cost)."""
+    if isinstance(reward_scale, bool) or not isinstance(reward_scale, int | float | np.floating | np.integer) \
+            or not np.isfinite(reward_scale) or reward_scale <= 0:
+        raise ValueError(f"reward_scale must be a positive finite number, got {reward_scale!r}")
+    return float(reward_scale)
+
 
 class CollectiveChoiceDeviationEnv(gym.Env):
     """one agent of the N-agent collective-choice game deviates.
@@ -83,6 +117,13 @@ class CollectiveChoiceDeviationEnv(gym.Env):
 
     States and means are in physical units, unbounded (±inf); τ, λ and e_c lie in [0, 1].
 
+    Why unbounded: the states of a linear system have no hard limits, and a deviator may go anywhere its
+    controls take it. As in Gymnasium's MuJoCo envs, the box states what is possible (−inf … inf) rather
+    than a guessed range that a learner could leave; Gymnasium's and SB3's checkers then warn "Box
+    observation space minimum value is -infinity": expected here. For learning, normalize the
+    observations (the project's learners use SB3's ``VecNormalize``, or Gymnasium's
+    ``NormalizeObservation``); their typical scale is the population's (the targets at ±20 on paper_binary).
+
     ## Rewards
 
     Minus the deviator's stage cost r_k = −dt (q/2 |x_{d,k} − x̄_k|² + r/2 |u_k|²) at the state before the
@@ -99,6 +140,11 @@ class CollectiveChoiceDeviationEnv(gym.Env):
     * ``best_response_cost``: min over the deviator's controls of J_d, exact (the ε oracle);
     * ``exact_gain`` = equilibrium_cost − best_response_cost = ε_d ≥ 0; ``gain`` = equilibrium_cost −
       deviator_cost (final step only); ``recovery`` = gain / exact_gain (NaN if exact_gain = 0).
+
+    Scales: rewards are −dt × cost per step (−J summed) and the terminal cost is paid at once, so a
+    reward is O(1)–O(10³) on the presets; ``reward_scale=c`` multiplies every reward by c (infos stay in
+    cost units); the project's learners instead normalize rewards with ``VecNormalize(norm_reward=True)``
+    (γ = 1, finite horizon).
 
     With ``oracle=False`` the three oracle keys (``best_response_target``, ``best_response_cost``,
     ``exact_gain``) and ``recovery`` are absent and :func:`equilibrium.best_responses` is not called at
@@ -130,7 +176,7 @@ class CollectiveChoiceDeviationEnv(gym.Env):
                                  initial_states=None, X0=None, x0_seed=0, deviator=None,
                                  equilibrium=None, selection=0, others=None, observation="local",
                                  action_scale=None, dtype=np.float32, render_mode=None,
-                                 agent_types=None, deviator_type=None, oracle=True)
+                                 agent_types=None, deviator_type=None, oracle=True, reward_scale=1.0)
     ```
 
     * ``n_agents``: N ≥ 2 (default the preset's, or ``len(X0)``).
@@ -151,6 +197,8 @@ class CollectiveChoiceDeviationEnv(gym.Env):
     * ``agent_types``, ``deviator_type``: the agents' types (Nonuniform populations; a uniform game has
       the single type 0).
     * ``oracle``: compute the exact best response of every episode at reset (Rewards; False for training).
+    * ``reward_scale``: c > 0, rewards are −c × the step's cost (default 1: Σ rewards = −J_d exactly); the
+      costs in ``info`` are never scaled.
 
     ## Nonuniform populations (paper section 5)
 
@@ -178,22 +226,37 @@ class CollectiveChoiceDeviationEnv(gym.Env):
     Empirical) *along this equilibrium* (its path is fixed), not over every split as in the uniform
     case.
 
+    ## Rendering
+
+    ``render_mode="rgb_array"`` (the mode SB3's ``make_vec_env`` passes): an (H, W, 3) uint8 frame with the
+    deviator (red diamond), the others (coloured by the target their path ends nearest to), the targets, the
+    realized mean x̄_0 … x̄_k (the deviator included) and the anticipated x̂ (matplotlib, Agg; drawn by
+    ``envs.collective_choice.render``).
+
+    ## Vectorized
+
+    ``gymnasium.make_vec(ENV_ID, num_envs=B, vectorization_mode="vector_entry_point", **same kwargs)`` gives
+    :class:`envs.deviation_vector.DeviationVectorEnv`: B episodes as (B, ·) arrays, episode b of
+    ``reset(seed=s)`` being this env's ``reset(seed=s + b)`` (as in a ``SyncVectorEnv``).
+
     ## Version History
 
     * v0: initial version; NonuniformGame (section 5) support added without changing the uniform behaviour.
     """
 
-    metadata: ClassVar[dict] = {"render_modes": [], "render_fps": 10}
+    metadata: ClassVar[dict] = {"render_modes": ["rgb_array"], "render_fps": 10}
 
     def __init__(self, n_agents: int | None = None, *, game: Game | NonuniformGame | None = None,
                  preset: str | None = None, population=None, initial_states: str | None = None, X0=None,
                  x0_seed: int = 0, deviator: int | None = None, equilibrium: Equilibrium | None = None,
                  selection: int = 0, others=None, observation: str = "local", action_scale=None,
                  dtype=np.float32, render_mode: str | None = None, agent_types=None,
-                 deviator_type: int | None = None, oracle: bool = True):
-        if render_mode is not None:
-            raise ValueError(f"render_mode must be None (this env does not render), got {render_mode!r}")
-        self.render_mode = None
+                 deviator_type: int | None = None, oracle: bool = True, reward_scale: float = 1.0):
+        if render_mode not in (None, "rgb_array"):
+            raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
+        self.render_mode = render_mode
+        self._renderer = None
+        reward_scale = check_reward_scale(reward_scale)
         # ------------------------------------------------------------ game, population, N, fixed X0
         if initial_states not in (None, "resample", "fixed"):
             raise ValueError(f"initial_states must be 'resample' or 'fixed', got {initial_states!r}")
@@ -264,6 +327,7 @@ class CollectiveChoiceDeviationEnv(gym.Env):
         self.agent_types = types_fixed
         self.fixed_deviator_type = deviator_type
         self.oracle = bool(oracle)
+        self.reward_scale = reward_scale
         Ad, Bd, M = game.type_arrays  # one single-agent simulator per type (its dynamics and terminal weights)
         self._cores = [CollectiveChoiceCore(game, 1, types=TypeTable(Ad[t:t + 1], Bd[t:t + 1], M[t:t + 1]), check=False)
                        for t in range(game.n_types)]
@@ -301,29 +365,17 @@ class CollectiveChoiceDeviationEnv(gym.Env):
                 raise ValueError("options['X0'] and options['agent_types'] are only allowed with "
                                  "initial_states='resample'; build a new env for other fixed initial states")
             d = self._pick_deviator(d, types, drawn=False)
-            if self._fixed_cache is None:
-                X, U = self._population_trajectories(self._X0_fixed, types)
-                res = best_responses(self.game, trajectories=(X, U), agent_types=types) if self.oracle else None
-                costs = (res.equilibrium_cost if res is not None
-                         else self.game.cost(X, U, mean=X.mean(axis=1), agent_types=types))
-                self._fixed_cache = (X, U, X.sum(axis=1), res, costs)
-            X, U, total, res, costs = self._fixed_cache
+            X, U, total, res, costs = self.fixed_episode_data()
             row = d
         else:
             if "agent_types" in options:
                 types = self.game.check_agent_types(options["agent_types"], N)
-            drawn = types is None
-            d = self._pick_deviator(d, types, drawn)
+            X0 = None
             if "X0" in options:
                 X0 = self.game._check_states(options["X0"], "options['X0']")
                 if X0.shape[0] != N:
                     raise ValueError(f"options['X0'] must have shape ({N}, {self.game.n}), got {X0.shape}")
-            else:
-                X0 = self.population.sample(N, self.np_random)
-            if drawn:  # section 5: types i.i.d. with the game's weights, independent of X0
-                types = self.np_random.choice(self.game.n_types, size=N, p=self.game.weights)
-                if self.fixed_deviator_type is not None:
-                    types[d] = self.fixed_deviator_type
+            d, X0, types = self.draw_episode(self.np_random, d, types, X0)
             X, U = self._population_trajectories(X0, types)
             total = X.sum(axis=1)
             if self.oracle:
@@ -356,12 +408,42 @@ class CollectiveChoiceDeviationEnv(gym.Env):
                       best_response_target=int(res.best_response_target[row]), exact_gain=float(res.eps[row]))
         self._k = 0
         self._x = X0[d].copy()
+        ep["x_hist"] = np.empty((self.game.steps + 1, self.game.n))
+        ep["x_hist"][0] = self._x
         return self._observation(), self._summary(final=False)
 
-    def _pick_deviator(self, d, types, drawn: bool) -> int:
+    def draw_episode(self, rng: np.random.Generator, d=None, types=None, X0=None):
+        """``initial_states="resample"``: an episode's (deviator, X0 (N, n), types (N,)), drawn from ``rng``
+        in this order (each only if not given): the deviator index, X0 ~ P0 (N i.i.d. draws), and, when
+        the types are not fixed, the types (i.i.d. with the game's weights, section 5)."""
+        drawn = types is None
+        d = self._pick_deviator(d, types, drawn, rng)
+        if X0 is None:
+            X0 = self.population.sample(self.n_agents, rng)
+        if drawn:  # section 5: types i.i.d. with the game's weights, independent of X0
+            types = rng.choice(self.game.n_types, size=self.n_agents, p=self.game.weights)
+            if self.fixed_deviator_type is not None:
+                types[d] = self.fixed_deviator_type
+        return d, X0, types
+
+    def fixed_episode_data(self):
+        """``initial_states="fixed"``: (X, U, Σ_j x_j, oracle result or None, (N,) equilibrium costs) of the
+        fixed initial states, every agent playing the others' policy (computed once, then cached)."""
+        if self._fixed_cache is None:
+            types = self.agent_types
+            X, U = self._population_trajectories(self._X0_fixed, types)
+            res = best_responses(self.game, trajectories=(X, U), agent_types=types) if self.oracle else None
+            costs = (res.equilibrium_cost if res is not None
+                     else self.game.cost(X, U, mean=X.mean(axis=1), agent_types=types))
+            self._fixed_cache = (X, U, X.sum(axis=1), res, costs)
+        return self._fixed_cache
+
+    def _pick_deviator(self, d, types, drawn: bool, rng: np.random.Generator | None = None) -> int:
         """The episode's deviator: d if given, else uniform over all agents. With ``deviator_type`` and
         types that are not drawn for this episode (fixed or given), the deviator must have that type
-        (drawn uniformly among the agents of that type); drawn types get the deviator's type set."""
+        (drawn uniformly among the agents of that type); drawn types get the deviator's type set.
+        ``rng``: the generator of the draw (default ``self.np_random``)."""
+        rng = self.np_random if rng is None else rng
         check = self.fixed_deviator_type is not None and types is not None and not drawn
         if d is not None:
             if check and types[d] != self.fixed_deviator_type:
@@ -371,8 +453,8 @@ class CollectiveChoiceDeviationEnv(gym.Env):
             pool = np.flatnonzero(types == self.fixed_deviator_type)
             if pool.size == 0:
                 raise ValueError(f"deviator_type = {self.fixed_deviator_type}: no agent has this type")
-            return int(pool[self.np_random.integers(pool.size)])
-        return int(self.np_random.integers(self.n_agents))
+            return int(pool[rng.integers(pool.size)])
+        return int(rng.integers(self.n_agents))
 
     # ---------------------------------------------------------------- step
     def step(self, action):
@@ -403,28 +485,22 @@ class CollectiveChoiceDeviationEnv(gym.Env):
         ep["cost"] += cost
         self._k = k
         self._x = x_next[0]
+        ep["x_hist"][k] = self._x
         info = {"social_cost": float(social[0]), "control_cost": float(control[0]), "terminal_cost": terminal}
         if terminated:
             info.update(self._summary(final=True))
-        return self._observation(), -cost, terminated, False, info
+        return self._observation(), -cost * self.reward_scale, terminated, False, info
 
     # ---------------------------------------------------------------- observations and infos
     def _observation(self) -> np.ndarray:
         ep, k, sl = self._episode, self._k, self._slices
-        obs = np.empty(self.observation_space.shape, dtype=self.dtype)
-        obs[sl["x"]] = self._x
-        obs[sl["tau"]] = k / self.game.steps
-        if "mean" in sl:
-            obs[sl["mean"]] = (ep["others_sum"][k] + self._x) / self.n_agents
-        if "others0" in sl:
-            obs[sl["others0"]] = ep["z0"]
-            obs[sl["split"]] = self.equilibrium.split
-        if "anticipated" in sl:
-            obs[sl["anticipated"]] = self.equilibrium.mean_path[k]
-        if "target" in sl:
-            obs[sl["target"]] = 0.0
-            obs[sl["target"].start + ep["equilibrium_target"]] = 1.0
-        return obs
+        obs = np.empty((1, *self.observation_space.shape), dtype=self.dtype)
+        mean = (ep["others_sum"][k] + self._x)[None] / self.n_agents if "mean" in sl else None
+        fill_observations(obs, sl, x=self._x[None], tau=k / self.game.steps, mean=mean, z0=ep["z0"][None],
+                          split=self.equilibrium.split,
+                          anticipated=self.equilibrium.mean_path[k] if "anticipated" in sl else None,
+                          target=[ep["equilibrium_target"]])
+        return obs[0]
 
     def _summary(self, final: bool) -> dict:
         ep = self._episode
@@ -439,6 +515,50 @@ class CollectiveChoiceDeviationEnv(gym.Env):
                 info["recovery"] = gain / ep["exact_gain"] if ep["exact_gain"] > 0 else float("nan")
             info["nearest_target"] = int(self.core.nearest_target(self._x[None])[0])
         return info
+
+    # ---------------------------------------------------------------- rendering
+    def render(self):
+        """``render_mode="rgb_array"``: an (H, W, 3) uint8 frame of the current step (:meth:`render_frame`)."""
+        if self.render_mode is None:
+            import warnings
+
+            warnings.warn("render() called without a render_mode; pass render_mode='rgb_array'", stacklevel=2)
+            return None
+        ep = self._episode
+        if ep is None:
+            raise RuntimeError("render() called before reset()")
+        return self.render_frame(ep["X"], ep["deviator"], ep["x_hist"][: self._k + 1])
+
+    def render_frame(self, X: np.ndarray, deviator: int, x_hist: np.ndarray) -> np.ndarray:
+        """(H, W, 3) uint8 frame at step k = len(x_hist) − 1 (drawn by ``envs.collective_choice.render``).
+
+        Args:
+            X: (K+1, N, n) the others' trajectories (column ``deviator`` ignored).
+            deviator: d; x_hist: (k+1, n) the deviator's states so far.
+
+        Drawn: the others (coloured by the target their path ends nearest to), the deviator (red diamond),
+        the targets, the realized mean x̄_0 … x̄_k (the deviator's own influence included) and the
+        equilibrium's anticipated mean x̂ with its current point.
+        """
+        from .collective_choice.render import Renderer
+
+        k, N = x_hist.shape[0] - 1, self.n_agents
+        Xk = X[k].copy()
+        Xk[deviator] = x_hist[k]
+        mean_path = (X[: k + 1].sum(axis=1) - X[: k + 1, deviator] + x_hist) / N
+        tgt = self.game.terminal_distance2(X[-1]).argmin(axis=1)
+        tgt[deviator] = self.game.terminal_distance2(x_hist[k][None]).argmin(axis=1)[0]
+        if self._renderer is None:
+            self._renderer = Renderer(n_agents=N, fps=self.metadata["render_fps"])
+        scene = {"game": self.game, "k": k, "X": Xk, "targets_of": tgt, "mean_path": mean_path,
+                 "equilibrium": self.equilibrium, "highlight": int(deviator), "highlight_label": "deviator",
+                 "title": f"Deviation-v0 (deviator {deviator} of N = {N})"}
+        return self._renderer.render("rgb_array", scene)
+
+    def close(self):
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
 
     # ---------------------------------------------------------------- reference policies
     @property
@@ -538,4 +658,5 @@ class CollectiveChoiceDeviationEnv(gym.Env):
 
 
 if ENV_ID not in gym.registry:
-    gym.register(id=ENV_ID, entry_point="envs.deviation:CollectiveChoiceDeviationEnv")
+    gym.register(id=ENV_ID, entry_point="envs.deviation:CollectiveChoiceDeviationEnv",
+                 vector_entry_point="envs.deviation_vector:DeviationVectorEnv")
