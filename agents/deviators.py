@@ -40,6 +40,7 @@ import numpy as np
 
 from . import _sb3
 from .evaluation import PairedEvaluation, paired_evaluation
+from .forms import RESIDUAL_BASES, closed_loop_control, target_features, value_potential
 from .profiles import TrainingProfile
 from .profiles import profile as get_profile
 
@@ -84,7 +85,7 @@ class ResidualAction(gym.ActionWrapper):
     ρ = ``scale`` (scalar or (m,)); the env clips a_eq + ρ a to [−1, 1] and scales to physical units.
     """
 
-    BASES = ("feedback", "closed_loop", "nominal")
+    BASES = RESIDUAL_BASES
 
     def __init__(self, env: gym.Env, scale=1.0, base: str = "feedback"):
         super().__init__(env)
@@ -117,11 +118,8 @@ class ResidualAction(gym.ActionWrapper):
         if self.base == "feedback":
             return env.equilibrium_action()
         if self.base == "closed_loop":
-            k = min(env.k, env.game.steps - 1)
-            x = env.state[None]
-            mfg = self._mfg
-            j = np.argmin(mfg.values(k, x), axis=1)
-            return (-x @ mfg.gains[k].T - mfg.feedforward[k, j])[0] / env.action_scale
+            return closed_loop_control(self._mfg, env.k, env.state[None],
+                                       agent_types=np.array([env.deviator_type]))[0] / env.action_scale
         return self._nominal[min(env.k, len(self._nominal) - 1)]
 
     def action(self, action):
@@ -155,10 +153,8 @@ class EquilibriumFeatures(gym.ObservationWrapper):
 
     def features(self) -> np.ndarray:
         base = self.env.unwrapped
-        k = min(base.k, base.game.steps - 1)
-        x = base.state
-        u = -(x @ self._mfg.gains[k].T)[None, :] - self._mfg.feedforward[k]  # (l, m)
-        return (u / base.action_scale).ravel()
+        return target_features(self._mfg, base.k, base.state[None], base.action_scale,
+                               agent_types=np.array([base.deviator_type]))[0]
 
     def observation(self, observation):
         return np.concatenate([observation, self.features()]).astype(self.observation_space.dtype)
@@ -186,9 +182,7 @@ class PotentialShaping(gym.Wrapper):
 
     def _potential(self) -> float:
         env = self.env.unwrapped
-        if env.k >= env.game.steps:
-            return 0.0
-        return -float(np.min(self._mfg.values(env.k, env.state[None])))
+        return float(value_potential(self._mfg, env.k, env.state[None], agent_types=np.array([env.deviator_type]))[0])
 
     def reset(self, **kwargs):
         out = self.env.reset(**kwargs)
@@ -342,8 +336,15 @@ def _population(name: str):
 
 
 def make_vec_env(task: DeviationTask, n_envs: int, seed: int | None, *, normalize: bool = True,
-                 norm_reward: bool = True, reward_scale: float = 1.0, gamma: float = 1.0, env=None):
-    """DummyVecEnv of ``n_envs`` deviation envs (Monitor-wrapped), seeded seed, seed+1, …, + VecNormalize.
+                 norm_reward: bool = True, reward_scale: float = 1.0, gamma: float = 1.0, env=None,
+                 vectorization: str = "native"):
+    """``n_envs`` deviation episodes for SB3, seeded seed, seed+1, …, + VecNormalize.
+
+    ``vectorization="native"`` (default): one natively vectorized env (:mod:`envs.deviation_vector`)
+    behind :class:`agents.vector.DeviationSB3VecEnv`, with the task's forms vectorized
+    (:func:`agents.vector.make_native_vec_env`; the same episodes as the DummyVecEnv route, seed for
+    seed). Forms it does not vectorize, or a given ``env``, use the ``"dummy"`` route: a
+    ``DummyVecEnv`` of ``n_envs`` Monitor-wrapped single envs (the tested fallback).
 
     The envs are built without the ε oracle (``oracle=False``): training needs only the rewards. A hybrid
     plan task (``hybrid_plan``) trains on :class:`~agents.hybrid_vec.HybridPlanVecEnv` instead: the
@@ -361,6 +362,18 @@ def make_vec_env(task: DeviationTask, n_envs: int, seed: int | None, *, normaliz
 
         venv = HybridPlanVecEnv(task, int(n_envs), seed)
         return VecNormalize(venv, norm_obs=True, norm_reward=norm_reward, gamma=gamma) if normalize else venv
+    if vectorization not in ("native", "dummy"):
+        raise ValueError(f"vectorization must be 'native' or 'dummy', got {vectorization!r}")
+    if vectorization == "native" and env is None:
+        from .vector import make_native_vec_env, native_supported
+
+        if native_supported(task):
+            venv = make_native_vec_env(task, int(n_envs), reward_scale=reward_scale)
+            if seed is not None:
+                venv.seed(seed)
+            if normalize:
+                venv = VecNormalize(venv, norm_obs=True, norm_reward=norm_reward, gamma=gamma)
+            return venv
 
     def factory(i):
         def make():
@@ -402,12 +415,14 @@ class Deviator:
     method: str | None = None
     recipe: dict = field(default_factory=dict)
 
-    def predict(self, obs, deterministic: bool = True) -> np.ndarray:
+    def predict(self, obs, state=None, episode_start=None, deterministic: bool = True) -> tuple[np.ndarray, None]:
+        """stable-baselines3's signature: obs (d,) or (N, d) → (action, None), observations normalized
+        with the training statistics."""
         obs = np.asarray(obs, dtype=np.float32)
         single = obs.ndim == 1
         a, _ = self.model.predict(_sb3.normalize_obs(self.vecnorm, obs[None] if single else obs),
                                   deterministic=deterministic)
-        return a[0] if single else a
+        return (a[0] if single else a), None
 
     def save(self, path) -> Path:
         """Write ``model.zip``, ``vecnormalize.pkl`` and ``meta.json`` into the directory ``path``."""
@@ -596,7 +611,7 @@ def evaluate_deviator(deviator: Deviator, n_episodes: int | None = None, eval_se
     prof = get_profile(deviator.profile) if deviator.profile in ("test", "quick", "full") else None
     E = int(n_episodes if n_episodes is not None else (prof.eval_episodes if prof else 100))
     env = deviator.task.make_env() if env is None else env
-    finals = _run_episodes(lambda obs, _env: deviator.predict(obs), env, E, eval_seed)
+    finals = _run_episodes(lambda obs, _env: deviator.predict(obs)[0], env, E, eval_seed)
     extra = {"algo": deviator.algo, "method": deviator.method, "n_agents": deviator.task.n_agents,
              "timesteps": deviator.timesteps,
              "wall_time": deviator.wall_time, "seed": deviator.seed, "profile": deviator.profile,

@@ -9,7 +9,9 @@ obs, info = venv.reset(seed=0)                       # obs (B, d)
 obs, rewards, terminated, truncated, info = venv.step(venv.unwrapped.equilibrium_action())   # (B, m)
 ```
 
-Same keyword arguments, spaces, rewards and infos as the single env :class:`envs.deviation.CollectiveChoiceDeviationEnv`
+(``vectorization_mode`` may be omitted: Gymnasium then uses the registered vector entry point; ``"sync"``
+gives a ``SyncVectorEnv`` of single envs, which plays the same episodes.) Same keyword arguments, spaces,
+rewards and infos as the single env :class:`envs.deviation.CollectiveChoiceDeviationEnv`
 (its module docstring is the reference; this one states only what differs), plus ``num_envs`` = B ≥ 1 and
 ``autoreset_mode``.
 
@@ -65,7 +67,8 @@ episodes that have it, with exactly the keys and dtypes that a ``SyncVectorEnv``
 Every step: ``social_cost``, ``control_cost``, ``terminal_cost``. The final step (and, for what is known at
 the start, the reset): ``deviator``, ``equilibrium_target``, ``equilibrium_cost``, ``deviator_cost``,
 ``gain``, ``nearest_target``; with the oracle ``best_response_target``, ``best_response_cost``,
-``exact_gain``, ``recovery``; in a NonuniformGame ``deviator_type``.
+``exact_gain``, ``recovery`` (and in a uniform game ``ceiling_cost``, ``ceiling_gain``); in a NonuniformGame
+``deviator_type``.
 
 ## Errors
 
@@ -81,11 +84,13 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
+from equilibrium import Game
+from equilibrium._blas import single_threaded_blas
 from equilibrium.oracle import deviator_best_responses, deviator_ceiling
 from equilibrium.oracle.sweep import _closed_loop_affine
 
 from .collective_choice.core import CollectiveChoiceCore
-from .deviation import NEEDS_MEAN, CollectiveChoiceDeviationEnv, fill_observations
+from .deviation import CollectiveChoiceDeviationEnv, fill_observations
 
 __all__ = ["DeviationVectorEnv", "population_sum_paths"]
 
@@ -110,12 +115,16 @@ def population_sum_paths(eq, X0: np.ndarray, choice: np.ndarray, agent_types: np
     cell = choice if agent_types is None else agent_types * game.l + choice
     flat = (np.arange(B)[:, None] * cells + cell).ravel()
     counts = np.bincount(flat, minlength=B * cells).reshape(B, cells).astype(np.float64)
+    K1 = g.shape[1]
+    # Σ_c n_c g^c_k as one (B, cells) @ (cells, (K+1) n) product, then (K+1, B, n)
+    out = np.ascontiguousarray((counts @ g.reshape(cells, K1 * n)).reshape(B, K1, n).transpose(1, 0, 2))
     if agent_types is None:
-        S0 = X0.sum(axis=1)
-        return np.einsum("kij,bj->kbi", Phi, S0) + np.einsum("bc,cki->kbi", counts, g)
+        out += np.matmul(X0.sum(axis=1)[None], np.swapaxes(Phi, 1, 2))  # Φ_k Σ_i x_{i,0}
+        return out
     S0 = np.stack([np.bincount(flat, weights=X0[..., i].ravel(), minlength=B * cells) for i in range(n)],
                   axis=-1).reshape(B, cells, n)  # loop over the n state coordinates
-    return np.einsum("ckij,bcj->kbi", Phi, S0) + np.einsum("bc,cki->kbi", counts, g)
+    out += np.einsum("ckij,bcj->kbi", Phi, S0)
+    return out
 
 
 def _affine_maps(eq):
@@ -128,6 +137,21 @@ def _affine_maps(eq):
         return Phi, off
     Phi, g = _closed_loop_affine(game, eq)
     return Phi, np.ascontiguousarray(np.swapaxes(g, 0, 1))
+
+
+def _oracle_keys(res, rows=None) -> dict[str, np.ndarray]:
+    """The oracle's info keys (the single env's names) of an ExploitabilityResult, optionally at ``rows``."""
+    sel = slice(None) if rows is None else rows
+    return {"best_response_target": np.asarray(res.best_response_target[sel]).astype(int),
+            "best_response_cost": np.array(res.best_response_cost[sel], dtype=float),
+            "exact_gain": np.array(res.eps[sel], dtype=float)}
+
+
+def _ceiling_keys(ceil, rows=None) -> dict[str, np.ndarray]:
+    """The one-step ceiling's info keys (``ceiling_cost``, ``ceiling_gain``) of a CeilingResult."""
+    sel = slice(None) if rows is None else rows
+    return {"ceiling_cost": np.array(ceil.ceiling_cost[sel], dtype=float),
+            "ceiling_gain": np.array(ceil.ceiling_gain[sel], dtype=float)}
 
 
 def _check_num_envs(num_envs) -> int:
@@ -175,10 +199,14 @@ class DeviationVectorEnv(VectorEnv):
         self.observation_space = batch_space(single.observation_space, B)
         self.action_space = batch_space(single.action_space, B)
         for name in ("game", "population", "equilibrium", "others", "n_agents", "initial_states", "observation_mode",
-                     "dtype", "nonuniform", "oracle", "action_scale", "reward_scale", "fixed_deviator",
+                     "dtype", "oracle", "action_scale", "reward_scale", "fixed_deviator",
                      "agent_types", "fixed_deviator_type"):
             setattr(self, name, getattr(single, name))
         game = self.game
+        # Batched arithmetic is the same for every game; a uniform Game (one type) takes the paths without
+        # (B, N) type arrays, which it does not need (the one uniform/nonuniform switch of this module).
+        self.nonuniform = not isinstance(game, Game)
+        self._slices = single._slices
         self._K, self._n, self._m = game.steps, game.n, game.m
         self.core = (CollectiveChoiceCore(game, B, agent_types=np.zeros(B, dtype=np.intp), check=False)
                      if self.nonuniform else CollectiveChoiceCore(game, B, check=False))
@@ -235,6 +263,13 @@ class DeviationVectorEnv(VectorEnv):
         return v.astype(dtype)
 
     def _new_episodes(self, options: dict) -> None:
+        # the reset's products have inner dimension n or l (e.g. (B N, n) @ (n, l) basin scores): one OpenBLAS
+        # thread is faster, and on a loaded machine several times faster, than spinning up its thread pool
+        with single_threaded_blas():
+            self._draw_and_solve(options)
+
+    def _draw_and_solve(self, options: dict) -> None:
+        """The B new episodes: per-slot draws, then every batched pass (module docstring)."""
         B, N, n, K = self.num_envs, self.n_agents, self._n, self._K
         single, game, eq = self.single_env, self.game, self.equilibrium
         dev_opt = options.get("deviator", self.fixed_deviator)
@@ -266,9 +301,9 @@ class DeviationVectorEnv(VectorEnv):
             X0d = X[0, d]
             z0 = (X[0].sum(axis=0) - X0d) / (N - 1)
             eq_cost = costs[d]
-            br = None if res is None else (res.best_response_cost[d], res.best_response_target[d], res.eps[d])
-            fc = single._fixed_ceiling
-            ceiling = None if fc is None else (fc.ceiling_cost[d], fc.ceiling_gain[d])
+            br = None if res is None else _oracle_keys(res, d)
+            if br is not None and single._fixed_ceiling is not None:
+                br.update(_ceiling_keys(single._fixed_ceiling, d))
             types_all = None
         else:
             X0 = self._X0
@@ -287,7 +322,7 @@ class DeviationVectorEnv(VectorEnv):
                 choice = (eq.choice(flatX) if types_all is None
                           else eq.choice(flatX, agent_types=types_all.ravel())).reshape(B, N)
                 total = population_sum_paths(eq, X0, choice, types_all, self._affine)
-                Xd, Ud = eq.rollout(X0d, choice[ar, d], **tkw)
+                Xd, Ud = eq.rollout(X0d, choice=choice[ar, d], **tkw)
                 others_sum = total - Xd
             else:
                 others_sum = np.empty((K + 1, B, n))
@@ -298,15 +333,13 @@ class DeviationVectorEnv(VectorEnv):
                     others_sum[:, b] = Xb.sum(axis=1) - Xb[:, d[b]]
                     Xd[:, b], Ud[:, b] = Xb[:, d[b]], Ub[:, d[b]]
             z0 = (X0.sum(axis=1) - X0d) / (N - 1)
-            ceiling = None
             if self.oracle and not self.nonuniform:  # one sweep: the exact best responses and the ceiling
                 c = deviator_ceiling(game, Xd, Ud, others_sum, N)
-                r = c.exploitability
-                eq_cost, br = r.equilibrium_cost, (r.best_response_cost, r.best_response_target, r.eps)
-                ceiling = (c.ceiling_cost, c.ceiling_gain)
+                eq_cost, br = c.exploitability.equilibrium_cost, _oracle_keys(c.exploitability)
+                br.update(_ceiling_keys(c))
             elif self.oracle:
                 r = deviator_best_responses(game, Xd, Ud, others_sum, N, **tkw)
-                eq_cost, br = r.equilibrium_cost, (r.best_response_cost, r.best_response_target, r.eps)
+                eq_cost, br = r.equilibrium_cost, _oracle_keys(r)
             else:  # J_d of the joint trajectory against its own episode's mean (Game.cost)
                 eq_cost = game.cost(Xd, Ud, mean=(others_sum + Xd) / N, **tkw)
                 br = None
@@ -320,7 +353,7 @@ class DeviationVectorEnv(VectorEnv):
             eq_target = eq.choice(X0d)
         self._ep = {"deviator": d, "others_sum": others_sum, "z0": z0, "equilibrium_target": eq_target,
                     "equilibrium_cost": np.asarray(eq_cost, dtype=np.float64), "types_d": types_d, "Ud": Ud,
-                    "Xd": Xd, "types": types_all, "br": br, "br_controls": None, "ceiling": ceiling}
+                    "Xd": Xd, "types": types_all, "br": br, "br_controls": None}
         self._render_episode = None
         self._k = 0
         self._x = X0d.copy()
@@ -383,30 +416,22 @@ class DeviationVectorEnv(VectorEnv):
 
     # ---------------------------------------------------------------- observations and infos
     def _observations(self) -> np.ndarray:
-        ep, k, mode = self._ep, self._k, self.observation_mode
+        ep, k, sl = self._ep, self._k, self._slices
         obs = np.empty((self.num_envs, *self.single_observation_space.shape), dtype=self.dtype)
-        mean = (ep["others_sum"][k] + self._x) / self.n_agents if mode in NEEDS_MEAN else None
-        return fill_observations(obs, mode, self._n, x=self._x, tau=k / self._K, mean=mean, z0=ep["z0"],
+        mean = (ep["others_sum"][k] + self._x) / self.n_agents if "mean" in sl else None
+        return fill_observations(obs, sl, x=self._x, tau=k / self._K, mean=mean, z0=ep["z0"],
                                  split=self.equilibrium.split,
-                                 anticipated=self.equilibrium.mean_path[k] if mode == "full" else None,
+                                 anticipated=self.equilibrium.mean_path[k] if "anticipated" in sl else None,
                                  target=ep["equilibrium_target"])
 
     def _info(self, final: bool) -> dict:
         """The single env's summary keys (``CollectiveChoiceDeviationEnv._summary``) as masked arrays."""
         ep, B = self._ep, self.num_envs
-        info = {"deviator": ep["deviator"].astype(int), "equilibrium_target": ep["equilibrium_target"].astype(int)}
+        info = {"deviator": ep["deviator"].astype(int), "equilibrium_target": ep["equilibrium_target"].astype(int),
+                "equilibrium_cost": ep["equilibrium_cost"].copy()}
         if ep["br"] is not None:
-            bc, bt, eps = ep["br"]
-            info["best_response_target"] = np.asarray(bt).astype(int)
-        info["equilibrium_cost"] = ep["equilibrium_cost"].copy()
-        if ep["br"] is not None:
-            info["best_response_cost"] = np.array(bc, dtype=float)
-            info["exact_gain"] = np.array(eps, dtype=float)
-        if ep["ceiling"] is not None:  # the one-step ceiling (uniform game, oracle on)
-            info["ceiling_cost"] = np.array(ep["ceiling"][0], dtype=float)
-            info["ceiling_gain"] = np.array(ep["ceiling"][1], dtype=float)
-        if self.nonuniform:
-            info["deviator_type"] = ep["types_d"].astype(int)
+            info.update({k: v.copy() for k, v in ep["br"].items()})
+        info["deviator_type"] = (np.zeros(B, dtype=int) if ep["types_d"] is None else ep["types_d"].astype(int))
         if final:
             gain = ep["equilibrium_cost"] - self._cost
             info["deviator_cost"] = self._cost.copy()
@@ -493,7 +518,7 @@ class DeviationVectorEnv(VectorEnv):
         if self.others is None or target is not None:
             j = ep["equilibrium_target"] if target is None else t
             kw = {"agent_types": ep["types_d"]} if self.nonuniform else {}
-            u = self.equilibrium.control(k, self._x, j, **kw)
+            u = self.equilibrium.control(k, self._x, choice=j, **kw)
         else:
             u = ep["Ud"][k]
         return u / self.action_scale

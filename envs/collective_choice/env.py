@@ -1,4 +1,4 @@
-"""The PettingZoo ParallelEnv of the collective-choice game; documented in ``envs.collective_choice_v0``."""
+"""The PettingZoo ParallelEnv of the collective-choice game (its documentation is the class docstring)."""
 
 from __future__ import annotations
 
@@ -10,59 +10,163 @@ import numpy as np
 from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
-from equilibrium import Empirical, Equilibrium, Game, Gaussian, GaussianMixture, NonuniformGame
-from equilibrium.presets import DEFAULT_PRESET, PRESETS
-from equilibrium.presets import preset as get_preset
-from equilibrium.presets_nonuniform import NONUNIFORM_PRESETS, nonuniform_preset
+from equilibrium import Empirical, Equilibrium, Game, NonuniformGame
 
-from .bounds import equilibrium_control_bound, nonuniform_control_bound
+from .bounds import control_bound
 from .core import CollectiveChoiceCore
 from .observations import MODES, NEEDS_EQUILIBRIUM, ObservationBuilder, make_space
+from .setup import agent_types_for, check_bound, check_dtype, proportional_types, resolve_setup, solve_equilibria
 
 __all__ = ["CollectiveChoiceEnv", "proportional_types"]
 
 
-def _same_game(a, b) -> bool:
-    """Same game by value: dynamics, targets, weights, horizon (a Game never equals a NonuniformGame)."""
-    if a is b:
-        return True
-    if type(a) is not type(b):
-        return False
-    return (all(np.array_equal(getattr(a, f), getattr(b, f)) for f in ("A", "B", "targets", "M"))
-            and all(getattr(a, f) == getattr(b, f) for f in ("q", "r", "T", "steps")))
-
-
-def _lookup_preset(name):
-    if not isinstance(name, str):
-        raise TypeError(f"preset must be a preset name (str), got {type(name).__name__}")
-    if name in NONUNIFORM_PRESETS and name not in PRESETS:
-        return nonuniform_preset(name)
-    try:
-        return get_preset(name)
-    except ValueError:
-        raise ValueError(f"unknown preset {name!r}; known presets: {sorted(PRESETS)}, nonuniform presets "
-                         f"(section 5): {sorted(NONUNIFORM_PRESETS)}") from None
-
-
-def proportional_types(weights, n_agents: int) -> np.ndarray:
-    """(N,) type indices in contiguous blocks with counts N·w_θ rounded by largest remainders.
-
-    The default assignment of a NonuniformGame's types to the env's agents: agents 0 … c_0 − 1 are of
-    type 0, the next c_1 of type 1, …, with Σ c_θ = N and |c_θ − N w_θ| < 1.
-    """
-    w = np.asarray(weights, dtype=float)
-    raw = w * n_agents
-    counts = np.floor(raw).astype(int)
-    rest = n_agents - counts.sum()
-    order = np.argsort(-(raw - counts), kind="stable")
-    counts[order[:rest]] += 1
-    return np.repeat(np.arange(w.size), counts)
-
-
 class CollectiveChoiceEnv(ParallelEnv):
-    """ParallelEnv ``collective_choice_v0``: N agents choosing among targets (see the module
-    :mod:`envs.collective_choice_v0` for the full documentation: spaces, rewards, episode end,
-    arguments).
+    """ParallelEnv ``collective_choice_v0``: the N-agent collective-choice game of Salhab, Malhamé and
+    Le Ny (IEEE TAC 2018).
+
+    ## Description
+
+    N agents with linear dynamics each pick one of l targets p_1 … p_l and steer towards it, while a
+    social cost pulls every agent towards the population mean (the paper's eq: agents dynamics,
+    eq:sysinde). The environment simulates the project's exact discrete-time game
+    (docs/conventions.md §1): dt = T / K, (Ad, Bd) the zero-order-hold discretization of (A, B),
+
+        x_{i,k+1} = Ad x_{i,k} + Bd u_{i,k},    k = 0 … K−1,
+        J_i = Σ_k dt (q/2 |x_{i,k} − x̄_k|² + r/2 |u_{i,k}|²) + M/2 min_j |x_{i,K} − p_j|²,
+
+    with x̄_k the mean of all N agents (the agent itself included). With an ``equilibrium.NonuniformGame``
+    (paper section 5, eq:nonuniformdyna, eq:sysininitial) agent i has its own type θ_i: dynamics
+    (Ad_θ, Bd_θ) and terminal weights M_θj, so the terminal cost is min_j M_{θ_i j}/2 |x_{i,K} − p_j|².
+    The same game is solved exactly by
+    :mod:`equilibrium`: playing ``Equilibrium.rollout``'s controls through this environment reproduces
+    its states (to rounding) and each agent's summed rewards equal −``Game.cost`` (``NonuniformGame.cost``
+    with the agents' types).
+
+    ```python
+    from envs import collective_choice_v0
+    env = collective_choice_v0.parallel_env(preset="paper_binary", n_agents=100)
+    observations, infos = env.reset(seed=0)
+    while env.agents:
+        actions = {a: env.action_space(a).sample() for a in env.agents}
+        observations, rewards, terminations, truncations, infos = env.step(actions)
+    ```
+
+    Agents are named ``agent_0 … agent_{N−1}``. For N ≥ 10⁵, or whole-population arrays without dicts,
+    use the vectorized core :class:`envs.collective_choice.CollectiveChoiceCore` (``env.core``).
+
+    ## Action Space
+
+    ``Box(-b, b, (m,), dtype)``: the control u_i in physical units. The bound b (per control component)
+    is derived so that it contains every equilibrium control with a margin (``envs.collective_choice.bounds``):
+    along any equilibrium the control is affine, u_k = G_k x_0 + H_k x̄_0 + P_k p_λ + Q_k p_j, so its
+    largest magnitude over all splits λ (p_λ in the targets' convex hull), all targets p_j, and the
+    initial states of the population (Empirical: the given points; Gaussian: the ellipsoid holding each
+    state with probability 1 − 10⁻⁹, and the sample mean's ellipsoid) is computed exactly; b is 1.5 times
+    that. For a NonuniformGame the fixed point is not affine in λ, so the maximum is taken over the
+    equilibria ``game.fixed_points(population)`` finds (and the one given), every type and target, and the
+    same regions of initial states (this solves the fixed point at construction: pass ``action_bound`` to
+    skip it). ``action_bound=`` overrides it. With ``clip_actions=True`` (default) finite out-of-bounds
+    actions are clipped to [−b, b] component-wise, silently and vectorized; with ``clip_actions=False``
+    they are applied unchanged. Actions given as float64 arrays are used at full precision even when the
+    space's dtype is float32. NaN/inf, a wrong shape, a missing or an unknown agent key raise
+    ``ValueError`` naming the agent (a non-numeric action raises ``TypeError``).
+
+    ## Observation Space
+
+    ``Box`` of ``dtype`` (float32 by default, float64 for exact comparisons), one space object per agent,
+    the same object at every call. τ = k/K is the normalized time, x̄_k the realized mean of all agents,
+    z_i = (N x̄_0 − x_{i,0})/(N − 1) the mean of the others' initial states, λ the equilibrium split and
+    x̂_k the equilibrium's anticipated mean (``equilibrium=``, or the lowest-social-cost fixed point of
+    ``game.fixed_points(population)`` computed once at construction when a mode needs it):
+
+    | ``observation`` | vector                    | size        | information                            |
+    |-----------------|---------------------------|-------------|----------------------------------------|
+    | ``"local"``     | (x_i, τ)                  | n + 1       | own state and time (default)           |
+    | ``"mean"``      | (x_i, τ, x̄_k)             | 2n + 1      | + the realized mean, a mean-field obs. |
+    | ``"paper"``     | (x_i, τ, z_i, λ)          | 2n + l + 1  | what the paper's agents know (sec. 3)  |
+    | ``"full"``      | (x_i, τ, x̄_k, z_i, λ, x̂_k)| 4n + l + 1  | everything                             |
+
+    For a NonuniformGame with T > 1 types every mode appends the one-hot of the agent's type θ_i
+    (T entries; the paper's agents know their own parameters). States and means are unbounded (±inf);
+    τ, λ and the one-hot lie in [0, 1]. ``state()`` returns the global state
+    (all N states flattened, then τ) with ``state_space``.
+
+    ## Rewards
+
+    At step k every agent receives minus its k-th stage cost,
+    r_{i,k} = −dt (q/2 |x_{i,k} − x̄_k|² + r/2 |u_{i,k}|²), evaluated at the state *before* the step;
+    at the game's last step k = K − 1 the terminal cost M/2 min_j |x_{i,K} − p_j|² is subtracted as well.
+    Σ_k r_{i,k} = −J_i exactly. ``infos[agent]`` after a step holds ``social_cost``, ``control_cost`` and
+    ``terminal_cost`` (the three parts of this step's cost, so reward = −their sum; terminal_cost is 0
+    before the last step) and ``target``, the target the agent is heading to: without an equilibrium, the
+    nearest target argmin_j M/2 |x_{i,k+1} − p_j|² (the target whose terminal cost the agent would pay
+    from where it is now, ties to the lowest index); when the env has an equilibrium, the equilibrium's
+    choice (the agent's basin, eq:da, fixed at reset), and then ``nearest_target`` holds the nearest one.
+    ``reset`` returns infos with the same keys as ``step`` (the three costs 0.0, no step having been taken), so
+    that wrappers that stack infos into fixed specs (torchrl's ``PettingZooWrapper``) see one layout.
+
+    ## Starting State
+
+    At every reset the initial states are drawn from ``population`` with the env's numpy Generator
+    (``Gaussian`` / ``GaussianMixture``: N i.i.d. draws, so seeded resets are reproducible bit for bit),
+    or, for ``Empirical(X0)`` (``n_agents = len(X0)``), agent i starts at ``X0[i]`` at every reset.
+    ``reset(options={"X0": X0})`` starts from given states (N, n); other option keys are ignored.
+    NonuniformGame: the agents' types are fixed (``agent_types``, by default contiguous blocks in
+    proportion to the type weights, ``proportional_types``) or, with ``agent_types="sample"``, drawn i.i.d.
+    with the type weights at every reset (independent of the initial states, as in section 5).
+
+    ## Episode End
+
+    All agents end together. The game ends at the fixed horizon T (k = K), which is part of the MDP:
+    the normalized time τ is in every observation and the terminal cost is paid on that step, so the
+    value after it is exactly zero. Gymnasium's definition therefore makes it a **termination**
+    (``terminations`` all True, ``truncations`` all False): a learner must not bootstrap past it.
+    (A horizon that is not in the observation, cut off for convenience, would be a truncation.)
+    ``max_cycles`` (default K) can end an episode earlier: at k = max_cycles < K every agent is
+    **truncated** (``truncations`` True, ``terminations`` False), no terminal cost is charged (the game
+    has not ended) and bootstrapping is correct. ``max_cycles > K`` is rejected (the game has no
+    dynamics or costs past step K; build the Game with more steps instead); if the attribute is changed
+    after construction, the episode still ends at min(max_cycles, K). After the last step ``env.agents``
+    is empty and ``step`` raises ``RuntimeError`` until ``reset``.
+
+    ## Arguments
+
+    ```python
+    collective_choice_v0.parallel_env(n_agents=None, *, game=None, preset=None, population=None,
+                                      observation="local", dtype=np.float32, max_cycles=None,
+                                      render_mode=None, equilibrium=None, clip_actions=True,
+                                      action_bound=None, agent_types=None, record=False,
+                                      render_max_agents=2000)
+    ```
+
+    * ``n_agents``: N; default the preset's ``n_agents``, or ``len(X0)`` for ``Empirical(X0)``.
+    * ``game``: an ``equilibrium.Game`` or ``equilibrium.NonuniformGame``; or ``preset``: a name from
+      ``equilibrium.presets`` (default ``DEFAULT_PRESET``, "paper_binary") or
+      ``equilibrium.presets_nonuniform`` (e.g. "scalar_preferences"). Not both. With ``equilibrium``
+      alone, its game is used.
+    * ``population``: ``Gaussian``, ``GaussianMixture`` or ``Empirical``; default the equilibrium's or the
+      preset's population (required with a custom ``game``).
+    * ``observation``: "local", "mean", "paper" or "full" (above).
+    * ``dtype``: float32 or float64, the dtype of the observation and action spaces (the simulation itself
+      is always float64).
+    * ``max_cycles``: steps per episode, 1 ≤ max_cycles ≤ K (Episode End).
+    * ``render_mode``: None, "human" or "rgb_array".
+    * ``equilibrium``: an ``equilibrium.Equilibrium`` of this game: rendered (anticipated x̂), used for the
+      "paper"/"full" observations, for ``infos["target"]`` and for ``env.equilibrium_actions()``.
+    * ``clip_actions``, ``action_bound``: Action Space.
+    * ``record``: keep the whole trajectory in ``env.core.history`` (O(K N n) memory).
+    * ``render_max_agents``: at most this many agents are drawn.
+    * ``agent_types``: None (all 0 in a one-type game; the Empirical equilibrium's types if given, else
+      ``proportional_types(game.weights, N)``), an (N,) integer array (required for an Empirical
+      population with several types), or "sample" (redrawn at every reset). ``env.agent_types`` holds them.
+
+    ``env(**kw)`` is the AEC version (``parallel_to_aec`` + ``OrderEnforcingWrapper``); ``raw_env(**kw)``
+    the AEC version without wrappers. ``envs.collective_choice.save_episode(env_or_frames, path)`` writes
+    a GIF (no ffmpeg needed) or an MP4.
+
+    ## Version History
+
+    * v0: initial version (uniform and nonuniform games).
     """
 
     metadata: ClassVar[dict] = {
@@ -78,92 +182,23 @@ class CollectiveChoiceEnv(ParallelEnv):
                  render_mode: str | None = None, equilibrium: Equilibrium | None = None,
                  clip_actions: bool = True, action_bound=None, agent_types=None, record: bool = False,
                  render_max_agents: int = 2000):
-        eq = equilibrium
-        # ---------------------------------------------------------------- game
-        if game is not None and preset is not None:
-            raise ValueError(f"give either game or preset, not both (got game={game!r}, preset={preset!r})")
-        if game is not None and not isinstance(game, Game | NonuniformGame):
-            raise TypeError(f"game must be an equilibrium.Game or equilibrium.NonuniformGame, got "
-                            f"{type(game).__name__}")
-        if eq is not None and not isinstance(eq, Equilibrium):
-            raise TypeError(f"equilibrium must be an equilibrium.Equilibrium, got {type(eq).__name__}")
-        pre = None
-        if game is None:
-            if eq is not None and preset is None:
-                game = eq.game
-            else:
-                pre = _lookup_preset(DEFAULT_PRESET if preset is None else preset)
-                game = pre.game()
-        if eq is not None and not _same_game(eq.game, game):
-            raise ValueError("equilibrium was computed for a different game than the one given "
-                             "(compare A, B, targets, q, r, M, T, steps)")
-        nonuniform = isinstance(game, NonuniformGame)
-        # ---------------------------------------------------------------- population
-        if population is None:
-            if eq is not None:
-                population = eq.population
-            elif pre is not None:
-                population = pre.population()
-            else:
-                raise ValueError("population is required with a custom game (e.g. equilibrium.Gaussian(mean, cov) "
-                                 "or equilibrium.Empirical(X0))")
-        if not isinstance(population, Empirical | Gaussian | GaussianMixture):
-            raise TypeError("population must be equilibrium.Empirical, Gaussian or GaussianMixture, got "
-                            f"{type(population).__name__}")
-        if population.n != game.n:
-            raise ValueError(f"population has state dimension {population.n}, the game has n = {game.n}")
-        # ---------------------------------------------------------------- n_agents
-        if n_agents is not None and (isinstance(n_agents, bool) or not isinstance(n_agents, int | np.integer)
-                                     or n_agents < 1):
-            raise ValueError(f"n_agents must be an integer >= 1, got {n_agents!r}")
-        if isinstance(population, Empirical):
-            if n_agents is not None and n_agents != population.size:
-                raise ValueError(f"n_agents = {n_agents} but the Empirical population holds {population.size} "
-                                 "agents; Empirical(X0) starts agent i at X0[i], so n_agents must equal len(X0)")
-            n_agents = population.size
-        elif n_agents is None:
-            if pre is None:
-                raise ValueError("n_agents is required unless the game comes from a preset or the population "
-                                 "is Empirical")
-            n_agents = pre.n_agents
-        n_agents = int(n_agents)
+        setup = resolve_setup(n_agents, game=game, preset=preset, population=population, equilibrium=equilibrium)
+        game, population, n_agents, eq = setup.game, setup.population, setup.n_agents, setup.equilibrium
         # ---------------------------------------------------------------- agent types (section 5)
-        self._sample_types = False
-        if not nonuniform:
-            if agent_types is not None:
-                raise ValueError("agent_types needs an equilibrium.NonuniformGame (per-type A, B, M of section 5); "
-                                 f"the game is a uniform {type(game).__name__}")
-            types = None
-        elif isinstance(agent_types, str):
+        self._sample_types = isinstance(agent_types, str)
+        if self._sample_types:
             if agent_types != "sample":
                 raise ValueError(f"agent_types must be None, an (N,) integer array or 'sample', got {agent_types!r}")
             if isinstance(population, Empirical):
                 raise ValueError("agent_types='sample' redraws the types at every reset, which an Empirical "
                                  "population (fixed agents) does not allow; give its (N,) agent_types")
-            self._sample_types = True
             types = proportional_types(game.weights, n_agents)  # replaced at every reset
-        elif agent_types is None:
-            eq_types = getattr(eq, "agent_types", None)
-            if eq_types is not None and eq_types.size == n_agents:
-                types = np.asarray(eq_types)
-            elif game.n_types == 1:
-                types = np.zeros(n_agents, dtype=int)
-            elif isinstance(population, Empirical):
-                raise ValueError(f"agent_types (N,) is required for an Empirical population of a game with "
-                                 f"{game.n_types} types")
-            else:
-                types = proportional_types(game.weights, n_agents)
         else:
-            types = game.check_agent_types(agent_types, n_agents)
-            eq_types = getattr(eq, "agent_types", None)
-            if eq_types is not None and not np.array_equal(eq_types, types):
-                raise ValueError("agent_types differ from those of the (Empirical) equilibrium given")
+            types = agent_types_for(setup, agent_types, default=lambda g, N: proportional_types(g.weights, N))
         # ---------------------------------------------------------------- options
         if observation not in MODES:
             raise ValueError(f"observation must be one of {MODES}, got {observation!r}")
-        dtype = np.dtype(dtype)
-        if dtype not in (np.dtype(np.float32), np.dtype(np.float64)):
-            raise ValueError(f"dtype must be float32 or float64, got {dtype}")
+        dtype = check_dtype(dtype)
         if max_cycles is None:
             max_cycles = game.steps
         if isinstance(max_cycles, bool) or not isinstance(max_cycles, int | np.integer) or max_cycles < 1:
@@ -174,10 +209,9 @@ class CollectiveChoiceEnv(ParallelEnv):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}, "
                              f"got {render_mode!r}")
-        fp_types = types if isinstance(population, Empirical) else None
         found = None
         if eq is None and observation in NEEDS_EQUILIBRIUM:
-            found = game.fixed_points(population, fp_types) if nonuniform else game.fixed_points(population)
+            found = solve_equilibria(game, population, agent_types=types)
             eq = found[0]
         self.game = game
         self.population = population
@@ -190,17 +224,14 @@ class CollectiveChoiceEnv(ParallelEnv):
         self.render_max_agents = int(render_max_agents)
         # ---------------------------------------------------------------- spaces
         if action_bound is None:
-            if nonuniform:
-                if found is None:
-                    found = game.fixed_points(population, fp_types, allow_empty=eq is not None)
-                bound = nonuniform_control_bound(game, population, list(found) + ([eq] if eq is not None else []))
-            else:
-                bound = equilibrium_control_bound(game, population, n_agents)
+            def equilibria():  # only a nonuniform game's bound needs them (bounds.control_bound)
+                eqs = found if found is not None else solve_equilibria(game, population, agent_types=types,
+                                                                       allow_empty=eq is not None)
+                return [*eqs, *([eq] if eq is not None else [])]
+
+            bound = control_bound(game, population, n_agents, equilibria)
         else:
-            bound = np.broadcast_to(np.asarray(action_bound, dtype=np.float64), (game.m,)).copy()
-            if not np.all(np.isfinite(bound)) or np.any(bound <= 0):
-                raise ValueError(f"action_bound must be positive and finite (scalar or ({game.m},)), got "
-                                 f"{action_bound!r}")
+            bound = check_bound(action_bound, game.m, "action_bound")
         # the float64 bound actually applied equals the space's (possibly float32) bound
         self.action_bound = bound.astype(dtype).astype(np.float64)
         self.action_bound.setflags(write=False)
@@ -213,9 +244,8 @@ class CollectiveChoiceEnv(ParallelEnv):
         self._act_spaces: dict[str, spaces.Box] = {}
         self.agents: list[str] = []
         # ---------------------------------------------------------------- simulation
-        self.nonuniform = nonuniform
         self.core = CollectiveChoiceCore(game, n_agents, agent_types=types, record=record, check=False)
-        n_onehot = game.n_types if nonuniform and game.n_types > 1 else 0
+        n_onehot = game.n_types if game.n_types > 1 else 0
         self._obs = ObservationBuilder(observation, game.n, game.l, game.steps, dtype,
                                        split=None if eq is None else eq.split,
                                        anticipated=None if eq is None else eq.mean_path, n_types=n_onehot)
@@ -323,12 +353,16 @@ class CollectiveChoiceEnv(ParallelEnv):
         self._all_false = dict.fromkeys(self.agents, False)
         if self.equilibrium is None:
             self._choice = None
-        elif self.nonuniform:
-            self._choice = self.equilibrium.choice(X, self.core.agent_types)
         else:
-            self._choice = self.equilibrium.choice(X)
+            self._choice = self.equilibrium.choice(X, agent_types=self.core.agent_types)
         self._choice_list = None if self._choice is None else self._choice.tolist()
         return X
+
+    @property
+    def observation_builder(self):
+        """The :class:`~envs.collective_choice.observations.ObservationBuilder` of this env (its mode, split,
+        anticipated path and type one-hot), for array-level adapters that build observations of many rows."""
+        return self._obs
 
     def observe(self) -> np.ndarray:
         """(N, d) every agent's observation at the current step (the arrays of the observation dicts)."""
@@ -445,8 +479,8 @@ class CollectiveChoiceEnv(ParallelEnv):
 
     @property
     def agent_types(self) -> np.ndarray | None:
-        """(N,) the agents' type indices (NonuniformGame), None for a uniform game."""
-        return self.core.agent_types if self.nonuniform else None
+        """(N,) the agents' type indices (all 0 in a one-type game)."""
+        return self.core.agent_types
 
     def equilibrium_controls(self) -> np.ndarray:
         """(N, m) the equilibrium feedback u_k = −K_k x_k − k_k^j at the current states (eq:ctr)."""
@@ -454,9 +488,8 @@ class CollectiveChoiceEnv(ParallelEnv):
             raise RuntimeError("no equilibrium: pass equilibrium=... to the constructor")
         if not self.agents:
             raise RuntimeError("no live agents: call reset() first (or the episode has ended)")
-        if self.nonuniform:
-            return self.equilibrium.control(self.core.k, self.core.X, self._choice, self.core.agent_types)
-        return self.equilibrium.control(self.core.k, self.core.X, self._choice)
+        return self.equilibrium.control(self.core.k, self.core.X, choice=self._choice,
+                                        agent_types=self.core.agent_types)
 
     def equilibrium_actions(self) -> dict:
         """The equilibrium controls as an actions dict {agent: (m,) array of the space's dtype}.

@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..nonuniform import NonuniformGame
-from ._checks import _check_n_agents, _check_trajectory_nonuniform
+from ._checks import _check_dynamics, _check_n_agents
 from .gains import deviation_gains
 from .sweep import ExploitabilityResult, _finish, _forward, _sweep, _sweep_types
 
@@ -41,38 +41,29 @@ def deviator_best_responses(game, X, U, others_sum, n_agents: int, *, agent_type
     N = _check_n_agents(n_agents)
     if N < 2:
         raise ValueError(f"n_agents must be >= 2 (a deviator and its others), got {N}")
-    nonuniform = isinstance(game, NonuniformGame)
-    if nonuniform:
-        X, U = _check_trajectory_nonuniform(game, X, U)
-    else:
-        X, U = game._check_trajectory(X, U)
+    X, U = game._check_trajectory(X, U)
     others_sum = np.asarray(others_sum, dtype=np.float64)
     if others_sum.shape != X.shape:
         raise ValueError(f"others_sum must have the shape of X {X.shape}, got {others_sum.shape}")
     C = X.shape[1]
+    a = game.check_agent_types(agent_types, C)
+    _check_dynamics(game, X, U, np.arange(C), a)
     xbar = (others_sum + X) / N
     z = others_sum / (N - 1)
-    if nonuniform:
-        a = game.check_agent_types(agent_types, C)
-        groups = deviation_gains(game, N)
-        q_eff = groups[0][0].q_effective
-        eq_cost = game.cost(X, U, mean=xbar, agent_types=a)
-        V, reg, jT, Xb, Ub = _sweep_types(game, groups, X, U, a, lambda Xs, sel: (lambda k: z[k, sel]),
+    gains = deviation_gains(game, N)
+    eq_cost = game.cost(X, U, mean=xbar, agent_types=a)
+    typed = isinstance(game, NonuniformGame)  # section 5: per-type recursions (the mathematics differs)
+    if typed:
+        q_eff = gains[0][0].q_effective
+        V, reg, jT, Xb, Ub = _sweep_types(game, gains, X, U, a, lambda Xs, sel: (lambda k: z[k, sel]),
                                           return_trajectories)
     else:
-        if agent_types is not None:
-            raise ValueError(f"agent_types is only for a NonuniformGame, got agent_types={agent_types!r}")
-        a = None
-        dg = deviation_gains(game, N)
-        q_eff = dg.q_effective
-        eq_cost = game.cost(X, U, mean=xbar)
-        V, reg, jT, hist = _sweep(game, dg, X, U, lambda k: z[k], return_trajectories)
-        Xb = Ub = None
-        if return_trajectories:
-            Xb, Ub = _forward(game, dg, X[0], np.argmin(V, axis=1), hist)
+        q_eff = gains.q_effective
+        V, reg, jT, hist = _sweep(game, gains, X, U, lambda k: z[k], return_trajectories)
+        Xb, Ub = _forward(game, gains, X[0], np.argmin(V, axis=1), hist) if return_trajectories else (None, None)
     eps, best, target = _finish(V, reg, jT)
     return ExploitabilityResult(
         agents=np.arange(C), eps=eps, equilibrium_cost=eq_cost, best_response_cost=best,
         best_response_target=target, target_costs=V, n_agents=N, q_effective=q_eff, setting="realized",
-        best_response_states=Xb, best_response_controls=Ub, agent_types=a,
+        best_response_states=Xb, best_response_controls=Ub, agent_types=a if typed else None,
         message=f"exact best responses of {C} deviators of independent {N}-agent episodes; q' = {q_eff:.6g}")

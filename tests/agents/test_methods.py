@@ -61,7 +61,7 @@ def test_saved_deviator_records_its_full_recipe(tmp_path):
     back = Deviator.load(tmp_path / "d")
     env = dev.task.make_env()
     obs, _ = env.reset(seed=5)
-    np.testing.assert_array_equal(back.predict(obs), dev.predict(obs))
+    np.testing.assert_array_equal(back.predict(obs)[0], dev.predict(obs)[0])
     a = evaluate_deviator(dev, n_episodes=3, eval_seed=7)
     b = evaluate_deviator(back, n_episodes=3, eval_seed=7)
     np.testing.assert_array_equal(a.deviator_cost, b.deviator_cost)
