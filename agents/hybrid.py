@@ -117,7 +117,9 @@ class HybridTargetResidual(gym.Wrapper):
         base = env.unwrapped
         if env is not base or not isinstance(base, CollectiveChoiceDeviationEnv):
             raise TypeError(f"env must be an unwrapped CollectiveChoiceDeviationEnv, got {type(env).__name__}")
-        if base.nonuniform:
+        from equilibrium import NonuniformGame
+
+        if isinstance(base.game, NonuniformGame):
             raise TypeError("HybridTargetResidual supports uniform games only (got a NonuniformGame)")
         if not (isinstance(scale, int | float) and np.isfinite(scale) and scale > 0):
             raise ValueError(f"scale must be a positive number, got {scale!r}")

@@ -95,7 +95,7 @@ def one_step_ceiling(game, *, trajectories, agents=None, commit_steps: int = 1) 
     idx = _check_agents(agents, N)
     xbar = Xf.mean(axis=1)
     Xc, Uc = Xf[:, idx], Uf[:, idx]
-    _check_dynamics(game, Xc, Uc, idx)
+    _check_dynamics(game, Xc, Uc, idx, np.zeros(idx.size, dtype=np.int64))
     dg = deviation_gains(game, N)
     V, reg, jT, hist = _sweep(game, dg, Xc, Uc, _others_mean(Xc, xbar, N), keep_c=True)
     eps, best, target = _finish(V, reg, jT)
@@ -125,6 +125,7 @@ def deviator_ceiling(game, X, U, others_sum, n_agents: int, *, commit_steps: int
     if others_sum.shape != X.shape:
         raise ValueError(f"others_sum must have the shape of X {X.shape}, got {others_sum.shape}")
     C = X.shape[1]
+    _check_dynamics(game, X, U, np.arange(C), np.zeros(C, dtype=np.int64))
     z = others_sum / (N - 1)
     dg = deviation_gains(game, N)
     V, reg, jT, hist = _sweep(game, dg, X, U, lambda k: z[k], keep_c=True)
