@@ -21,11 +21,20 @@ from .exploitability import (
 from .fixed_points import NoFixedPointError, fixed_points, simplex_lattice
 from .game import Game, UncontrollableWarning, controllability_rank, zoh
 from .nonuniform import AgentType, NonuniformEquilibrium, NonuniformGame
+from .policy_exploitability import (
+    AffineFeedbackPolicy,
+    ExpectedPolicyExploitability,
+    PolicyExploitability,
+    expected_policy_exploitability,
+    policy_best_responses,
+    policy_rollout,
+)
 from .populations import Empirical, Gaussian, GaussianMixture
 from .result import Equilibria, Equilibrium
 from .riccati import MeanPathMap, RiccatiGains, TrackingSolution
 
 __all__ = [
+    "AffineFeedbackPolicy",
     "AgentType",
     "BasinCoefficients",
     "BinaryAnalysis",
@@ -34,6 +43,7 @@ __all__ = [
     "Empirical",
     "Equilibria",
     "Equilibrium",
+    "ExpectedPolicyExploitability",
     "ExploitabilityResult",
     "Game",
     "Gaussian",
@@ -43,6 +53,7 @@ __all__ = [
     "NoFixedPointError",
     "NonuniformEquilibrium",
     "NonuniformGame",
+    "PolicyExploitability",
     "RiccatiGains",
     "TrackingSolution",
     "UncontrollableWarning",
@@ -50,10 +61,13 @@ __all__ = [
     "binary_analysis",
     "controllability_rank",
     "deviation_gains",
+    "expected_policy_exploitability",
     "exploitability",
     "fixed_points",
     "interim_exploitability",
     "interim_monte_carlo",
+    "policy_best_responses",
+    "policy_rollout",
     "simplex_lattice",
     "zoh",
 ]
