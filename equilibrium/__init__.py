@@ -18,6 +18,7 @@ from .exploitability import (
     interim_exploitability,
     interim_monte_carlo,
 )
+from .fictitious_play import FictitiousPlayResult, fictitious_play
 from .fixed_points import NoFixedPointError, fixed_points, simplex_lattice
 from .game import Game, UncontrollableWarning, controllability_rank, zoh
 from .nonuniform import AgentType, NonuniformEquilibrium, NonuniformGame
@@ -45,6 +46,7 @@ __all__ = [
     "Equilibrium",
     "ExpectedPolicyExploitability",
     "ExploitabilityResult",
+    "FictitiousPlayResult",
     "Game",
     "Gaussian",
     "GaussianMixture",
@@ -63,6 +65,7 @@ __all__ = [
     "deviation_gains",
     "expected_policy_exploitability",
     "exploitability",
+    "fictitious_play",
     "fixed_points",
     "interim_exploitability",
     "interim_monte_carlo",
