@@ -8,25 +8,23 @@ their fixed points (:class:`Equilibrium`).
 from .basins import BasinCoefficients
 from .binary import BinaryAnalysis, binary_analysis
 from .continuous import ContinuousGame
-from .exploitability import (
-    DeviationGains,
-    ExploitabilityResult,
-    InterimEstimate,
-    best_responses,
-    deviation_gains,
-    exploitability,
-    interim_exploitability,
-    interim_monte_carlo,
-)
 from .fictitious_play import FictitiousPlayResult, fictitious_play
 from .fixed_points import NoFixedPointError, fixed_points, simplex_lattice
 from .game import Game, UncontrollableWarning, controllability_rank, zoh
 from .nonuniform import AgentType, NonuniformEquilibrium, NonuniformGame
-from .policy_exploitability import (
+from .oracle import (
     AffineFeedbackPolicy,
+    DeviationGains,
     ExpectedPolicyExploitability,
+    ExploitabilityResult,
+    InterimEstimate,
     PolicyExploitability,
+    best_responses,
+    deviation_gains,
     expected_policy_exploitability,
+    exploitability,
+    interim_exploitability,
+    interim_monte_carlo,
     policy_best_responses,
     policy_rollout,
 )

@@ -12,7 +12,7 @@ Empirical population X0 (paper section 3). Iteration t = 1, 2, …:
      target of least cost-to-go (eq:da; eq:daeinit per type) and playing eq:ctr (eq:ctrinit);
    * ``best_response="finite_n"``: every agent's exact unilateral best response in the N-agent game
      to the others' average-policy trajectories (the ε oracle,
-     :func:`~equilibrium.exploitability.best_responses`, weight q(1 − 1/N)²); its fixed points are
+     :func:`~equilibrium.oracle.best_responses`, weight q(1 − 1/N)²); its fixed points are
      Nash equilibria of the finite game (ε = 0), not mean-field equilibria.
 
 2. **averaging**: the average policy π̄^t plays, for each agent, the average of its t best-response
@@ -22,7 +22,7 @@ Empirical population X0 (paper section 3). Iteration t = 1, 2, …:
    reproduces it exactly and ignores x̄, so its exploitability from the oracle is exact. The
    belief is μ̄^t = mean_i X̄_i (= (1/t) Σ_s mean flow of BR^s).
 
-3. **score**: exact ε_i of π̄^t (:func:`~equilibrium.policy_exploitability.policy_best_responses`),
+3. **score**: exact ε_i of π̄^t (:func:`~equilibrium.oracle.policy.policy_best_responses`),
    its social cost, the best response's split, and the same for the population playing the last
    best response BR^t; together the exploitability-vs-iteration curves. (Averaging trajectories of
    agents that switched targets puts them between the targets, so π̄^t is far more exploitable
@@ -51,9 +51,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .exploitability import best_responses
 from .nonuniform import NonuniformEquilibrium, NonuniformGame
-from .policy_exploitability import AffineFeedbackPolicy, PolicyExploitability, policy_best_responses
+from .oracle.policy import AffineFeedbackPolicy, PolicyExploitability, policy_best_responses
+from .oracle.realized import best_responses
 from .populations import Empirical
 from .result import Equilibrium
 

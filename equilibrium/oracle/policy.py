@@ -12,13 +12,13 @@ rollout, so a stateful f (e.g. one that fixes each agent's target at k = 0) may 
 Row i must depend on (k, x_{i,k}, x̄_k) and agent i's type only (a decentralized policy, what
 parameter sharing and mean-field learners produce).
 
-Exploitability of agent i (ex post: X0 known; the discrete game of the :mod:`exploitability`
+Exploitability of agent i (ex post: X0 known; the discrete game of the :mod:`equilibrium.oracle`
 module docstring)
 
     ε_i = J_i(f, f_{−i}) − inf_{u_i} J_i(u_i, f_{−i}).
 
 * f ignores x̄ (detected by probing, or ``observes_mean=False``): the others' trajectories do not
-  depend on agent i, so the oracle (:func:`~equilibrium.exploitability.best_responses` with
+  depend on agent i, so the oracle (:func:`~equilibrium.oracle.best_responses` with
   ``trajectories=``) on the realized joint trajectory is **exact**.
 * f observes x̄: a deviation of i moves x̄ by O(1/N) and the others react. Two values:
     - ``eps`` — the *first-order* value: the oracle with the others' trajectories held fixed
@@ -44,14 +44,17 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import stats
 
-from .exploitability import ExploitabilityResult, best_responses
-from .nonuniform import NonuniformGame
+from ..nonuniform import NonuniformGame
+from .realized import best_responses
+from .realized import exploitability as _exploitability_of_fixed_policies
+from .sweep import ExploitabilityResult
 
 __all__ = [
     "AffineFeedbackPolicy",
     "ExpectedPolicyExploitability",
     "PolicyExploitability",
     "expected_policy_exploitability",
+    "exploitability",
     "policy_best_responses",
     "policy_rollout",
 ]
@@ -304,8 +307,24 @@ def _reacting_costs(game, policy, X0, agents, Ub, agent_types) -> np.ndarray:
     return out
 
 
-def policy_exploitability(game, policy: PolicyFn, X0, *, agent_types=None) -> np.ndarray:
-    """(N,) first-order ε_i of a population policy (exact if it ignores x̄); see :func:`policy_best_responses`."""
+def exploitability(game, eq=None, X0=None, *, trajectories=None, policy=None, agent_types=None) -> np.ndarray:
+    """(N,) ε_i = J_i(all play the given policies) − min_{u_i} J_i(u_i, others unchanged) ≥ 0.
+
+    ``exploitability(game, eq, X0)`` for the equilibrium laws from known initial states (exact),
+    ``exploitability(game, trajectories=(X, U))`` for any fixed policies
+    (:func:`~equilibrium.oracle.realized.best_responses`; ``agent_types`` (N,) for a NonuniformGame), or
+    ``exploitability(game, policy=f, X0=X0)`` for a population policy U = f(k, X, xbar) played by every
+    agent from X0: exact if f ignores x̄, else the first-order value (module docstring;
+    :func:`policy_best_responses` has the details form and the reaction-aware lower bound).
+    """
+    if policy is None:
+        return _exploitability_of_fixed_policies(game, eq, X0, trajectories=trajectories, agent_types=agent_types)
+    if eq is not None or trajectories is not None:
+        raise ValueError("give exactly one of eq (with X0), trajectories=(X, U) or policy=f (with X0); got "
+                         f"eq={'given' if eq is not None else None}, "
+                         f"trajectories={'given' if trajectories is not None else None}, policy=given")
+    if X0 is None:
+        raise ValueError("X0 (N, n) must be given with policy=")
     return policy_best_responses(game, policy, X0, agent_types=agent_types, lower_bound=False).eps
 
 
