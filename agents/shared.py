@@ -36,6 +36,7 @@ from pettingzoo.utils import BaseParallelWrapper
 
 from equilibrium import Empirical
 from equilibrium.presets import preset as get_preset
+from equilibrium.presets_nonuniform import NONUNIFORM_PRESETS, nonuniform_preset
 
 from . import _sb3
 from .evaluation import mean_ci
@@ -179,7 +180,9 @@ class SharedTask:
 
     Attributes:
         n_agents: N.
-        preset: a preset name of :mod:`equilibrium.presets`.
+        preset: a preset name of :mod:`equilibrium.presets`, or of :mod:`equilibrium.presets_nonuniform`
+            (section 5: the agents' types are redrawn at every reset with the game's weights and the
+            observation ends with the type one-hot; shaping must then be None).
         observation: "local" (x_i, τ) or "mean" (x_i, τ, x̄_k).
         steps: optional override of the preset's number of steps K.
         action_scale: physical size b of the learner's action a ∈ [−1, 1]^m (u = b a); None: the
@@ -204,14 +207,27 @@ class SharedTask:
             raise ValueError(f"shaping must be None, 'no_social' or 'mfg', got {self.shaping!r}")
         if self.observation not in ("local", "mean"):
             raise ValueError(f"observation must be 'local' or 'mean', got {self.observation!r}")
-        get_preset(self.preset)
+        if self.nonuniform:
+            if self.shaping is not None:
+                raise ValueError(f"shaping must be None for a nonuniform preset ({self.preset!r}): the shaping "
+                                 f"potentials are uniform-game cost-to-go functions, got {self.shaping!r}")
+        else:
+            get_preset(self.preset)
+
+    @property
+    def nonuniform(self) -> bool:
+        """The preset is a nonuniform (section 5) one."""
+        return self.preset in NONUNIFORM_PRESETS
+
+    def _preset(self):
+        return nonuniform_preset(self.preset) if self.nonuniform else get_preset(self.preset)
 
     def game(self):
-        p = get_preset(self.preset)
+        p = self._preset()
         return p.game() if self.steps is None else p.game(steps=self.steps)
 
     def population(self):
-        return get_preset(self.preset).population()
+        return self._preset().population()
 
     def make_env(self, scaled: bool = True, **kw):
         """The ParallelEnv (float32 observations); for training (``scaled``): actions in [−1, 1] and
@@ -221,6 +237,8 @@ class SharedTask:
         from .policies import MFGPolicy, NoSocialPolicy
 
         game = self.game()
+        if self.nonuniform:
+            kw.setdefault("agent_types", "sample")
         env = collective_choice_v0.parallel_env(n_agents=self.n_agents, game=game,
                                                 population=self.population(), observation=self.observation, **kw)
         if not scaled:
@@ -254,7 +272,9 @@ class SharedPolicy(Policy):
     """The learned shared policy as a :class:`Policy`: obs → VecNormalize stats → PPO mean → b · a."""
 
     def __init__(self, game, model, vecnorm, observation: str, bound):
-        layout = ObservationLayout.for_mode(observation, game.n, game.l, game.steps)
+        from .policies import _one_hot_types
+
+        layout = ObservationLayout.for_mode(observation, game.n, game.l, game.steps, n_types=_one_hot_types(game))
         super().__init__(game, layout=layout)
         self.model = model
         self.vecnorm = vecnorm
@@ -283,65 +303,90 @@ class SharedLearner:
     wall_time: float
     profile: str
     extra: dict = field(default_factory=dict)
+    algo: str = "ppo"
 
     def policy(self, env=None) -> SharedPolicy:
         base = (env or self.task.make_env(scaled=False)).unwrapped
         scale = base.action_bound if self.task.action_scale is None else self.task.action_scale
         return SharedPolicy(base.game, self.model, self.vecnorm, self.task.observation, scale)
 
+    def population_policy(self, agent_types=None, env=None):
+        """The shared policy as the numpy population policy f(k, X, xbar) of
+        :mod:`equilibrium.oracle.policy` (:class:`~agents.population.SB3PopulationPolicy`); a nonuniform
+        task needs the agents' ``agent_types`` (N,) for the type one-hot."""
+        from .population import SB3PopulationPolicy
+
+        pol = self.policy(env)
+        if pol.layout.n_types and agent_types is None:
+            raise ValueError(f"agent_types (N,) is required: the observation of {self.task.preset!r} ends with a "
+                             f"one-hot of {pol.layout.n_types} types")
+        return SB3PopulationPolicy(self.model, self.vecnorm, pol.layout, pol.bound, agent_types=agent_types)
+
     def save(self, path) -> Path:
         """Write ``model.zip``, ``vecnormalize.pkl`` and ``meta.json`` into the directory ``path``."""
         meta = {"kind": "shared", "task": asdict(self.task), "seed": self.seed, "timesteps": self.timesteps,
-                "wall_time": self.wall_time, "profile": self.profile, "extra": self.extra}
+                "wall_time": self.wall_time, "profile": self.profile, "extra": self.extra, "algo": self.algo}
         return _sb3.save_learner(path, self.model, self.vecnorm, meta)
 
     @classmethod
     def load(cls, path) -> SharedLearner:
-        from stable_baselines3 import PPO
-
         _sb3.configure_torch(1)
         path = Path(path)
         meta = _sb3.read_meta(path, "shared")
         task = SharedTask(**meta["task"])
         vecnorm = _sb3.load_vecnormalize(path, lambda: make_shared_vec_env(task, normalize=False))
-        model = PPO.load(path / "model.zip", device="cpu")
+        algo = meta.get("algo", "ppo")
+        model = _sb3.algorithm_class(algo).load(path / "model.zip", device="cpu")
         return cls(task=task, model=model, vecnorm=vecnorm, seed=meta["seed"], timesteps=meta["timesteps"],
-                   wall_time=meta["wall_time"], profile=meta["profile"], extra=meta.get("extra", {}))
+                   wall_time=meta["wall_time"], profile=meta["profile"], extra=meta.get("extra", {}), algo=algo)
 
 
-def train_shared(task: SharedTask, profile: str | TrainingProfile = "quick", seed: int = 0, *,
+SHARED_ALGOS = ("ppo", "sac")
+
+
+def train_shared(task: SharedTask, profile: str | TrainingProfile = "quick", seed: int = 0, *, algo: str = "ppo",
                  timesteps: int | None = None, tensorboard_log: str | None = None, progress_bar: bool = False,
-                 verbose: int = 0, torch_threads: int = 1) -> SharedLearner:
-    """Train one PPO policy shared by all N agents (module docstring).
+                 verbose: int = 0, torch_threads: int = 1, callback=None) -> SharedLearner:
+    """Train one policy shared by all N agents (module docstring).
+
+    ``algo="ppo"``: IPPO-style parameter sharing (each agent's experience is an independent PPO
+    sample of the one policy; the critic sees the agent's own observation). ``algo="sac"``: shared
+    SAC, one replay buffer filled by every agent (off-policy; the profile's ``sac`` hyperparameters
+    of the deviators, with ``gradient_steps`` per vector step).
 
     Args:
         task: the :class:`SharedTask`.
         profile: a :class:`TrainingProfile` or its name; uses ``shared_timesteps``, ``shared_n_envs``,
-            ``shared_kwargs``.
-        seed: seeds PPO (torch, numpy) and the envs' initial-state draws.
+            ``shared_kwargs`` (PPO) or ``algo_kwargs["sac"]`` (SAC).
+        seed: seeds the learner (torch, numpy) and the envs' initial-state draws.
+        algo: "ppo" or "sac".
         timesteps: override of the budget (agent-steps: each env step of the N-agent game counts N).
         tensorboard_log: directory for TensorBoard (None: off; ignored with a warning if not installed).
         progress_bar: show SB3's progress bar (needs tqdm and rich; else ignored with a warning).
+        callback: an optional SB3 callback (e.g. for learning curves).
     """
-    from stable_baselines3 import PPO
-
+    algo = str(algo).lower()
+    if algo not in SHARED_ALGOS:
+        raise ValueError(f"algo must be one of {SHARED_ALGOS}, got {algo!r}")
+    cls = _sb3.algorithm_class(algo)
     prof = get_profile(profile)
     _sb3.configure_torch(torch_threads)
-    kw = dict(prof.shared_kwargs)
+    kw = dict(prof.shared_kwargs) if algo == "ppo" else prof.kwargs("sac")
+    kw.pop("noise_std", None)
     kw["policy_kwargs"] = dict(kw.get("policy_kwargs", {}))
     gamma = kw.get("gamma", 1.0)
     venv = make_shared_vec_env(task, prof.shared_n_envs, seed=seed, gamma=gamma)
     total = int(prof.shared_timesteps if timesteps is None else timesteps)
-    model = PPO("MlpPolicy", venv, seed=seed, verbose=verbose, device="cpu",
+    model = cls("MlpPolicy", venv, seed=seed, verbose=verbose, device="cpu",
                 tensorboard_log=_sb3.tensorboard_log_dir(tensorboard_log), **kw)
     t0 = time.perf_counter()
     model.learn(total_timesteps=total, progress_bar=_sb3.progress_bar_enabled(progress_bar),
-                tb_log_name=f"shared_ppo_N{task.n_agents}_s{seed}")
+                tb_log_name=f"shared_{algo}_N{task.n_agents}_s{seed}", callback=callback)
     wall = time.perf_counter() - t0
     venv.training = False
     venv.norm_reward = False
     return SharedLearner(task=task, model=model, vecnorm=venv, seed=seed, timesteps=int(model.num_timesteps),
-                         wall_time=wall, profile=prof.name)
+                         wall_time=wall, profile=prof.name, algo=algo)
 
 
 @dataclass(frozen=True)

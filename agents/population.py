@@ -1,0 +1,125 @@
+"""Adapters from agents' policies (stable-baselines3 / torch, :class:`~agents.policies.Policy`) to the
+numpy population policy U = f(k, X, xbar) that :mod:`equilibrium.oracle.policy` scores exactly.
+
+* :class:`SB3PopulationPolicy` — a shared SB3 model (parameter sharing, or an RL best response of
+  fictitious play) applied to every row: the observation of row i is built from (k, x_i, x̄_k) and
+  its type one-hot with the env's :class:`~agents.policies.ObservationLayout` (the same vector the
+  env would emit), normalized with the frozen ``VecNormalize`` statistics, passed through the
+  deterministic policy; the control is
+
+      u_i = b ⊙ clip(base_i / b + ρ ⊙ clip(a_i, −1, 1), −1, 1)
+
+  with b the physical action scale, and either no base (base = 0, ρ = 1: u = b clip(a)) or a
+  residual on a base population policy (the learner's correction around it).
+* :func:`policy_of` — an :class:`~agents.policies.Policy` (it ignores x̄): f(k, X, xbar) =
+  ``policy.control(k, X)`` clipped to its box, with ``reset()`` at k = 0 (a new episode).
+* :class:`ClosedLoopTracking` — stateless u = −K_k x − k_k^{j*(k, x)} with the target re-chosen at
+  every step by least cost-to-go of a :class:`~agents.policies.LinearFeedbackPolicy` (the q = 0 LQR
+  of :class:`~agents.policies.NoSocialPolicy`, or an equilibrium's); on the policy's own path it
+  equals the start-choice law (dynamic programming, see :mod:`agents.policies`). Row-wise, so it is
+  a valid base for a single deviator and for the whole population at once.
+* :class:`PolicyOthers` — ``rollout(game, X0)`` for the ``others=`` argument of the deviation env.
+
+Everything here is row-wise: row i's control depends on (k, x_i, x̄_k) and its type only.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+
+from equilibrium.oracle.policy import policy_rollout
+
+from . import _sb3
+from .policies import LinearFeedbackPolicy, ObservationLayout, Policy
+
+__all__ = ["ClosedLoopTracking", "PolicyOthers", "SB3PopulationPolicy", "observations", "policy_of"]
+
+
+def observations(layout: ObservationLayout, k: int, X: np.ndarray, xbar: np.ndarray, agent_types=None,
+                 dtype=np.float32) -> np.ndarray:
+    """(N, d) the observation of every row at step k: own state, τ = k/K, x̄_k (if the layout has
+    it) and the type one-hot (if it has one; ``agent_types`` (N,))."""
+    obs = layout.encode(k, X, dtype=np.float64, agent_types=agent_types)
+    if layout.mean_start is not None:
+        obs[:, layout.mean_start:layout.mean_start + layout.n] = np.asarray(xbar, dtype=np.float64)
+    return obs.astype(dtype, copy=False)
+
+
+class SB3PopulationPolicy:
+    """A deterministic SB3 policy applied to every agent as f(k, X, xbar) (module docstring).
+
+    Args:
+        model: an SB3 model (``predict``).
+        vecnorm: frozen ``VecNormalize`` (or None).
+        layout: the observation layout of the env the model was trained on.
+        action_scale: b, scalar or (m,).
+        agent_types: (N,) types written into the one-hot (nonuniform games), or None.
+        base: optional population policy f_base(k, X, xbar) (physical units) the model corrects.
+        residual_scale: ρ, scalar or (m,) (with ``base``).
+    """
+
+    def __init__(self, model, vecnorm, layout: ObservationLayout, action_scale, *, agent_types=None,
+                 base: Callable | None = None, residual_scale=1.0):
+        self.model, self.vecnorm, self.layout = model, vecnorm, layout
+        self.bound = np.asarray(action_scale, dtype=np.float64)
+        self.rho = np.asarray(residual_scale, dtype=np.float64)
+        if np.any(self.bound <= 0) or np.any(self.rho <= 0):
+            raise ValueError(f"action_scale and residual_scale must be > 0, got {action_scale!r}, {residual_scale!r}")
+        self.agent_types = None if agent_types is None else np.asarray(agent_types, dtype=np.int64)
+        self.base = base
+
+    def action(self, k: int, X: np.ndarray, xbar: np.ndarray) -> np.ndarray:
+        """(N, m) the model's deterministic action a ∈ [−1, 1]^m of every row."""
+        obs = observations(self.layout, k, X, xbar, self.agent_types)
+        if self.vecnorm is not None:
+            obs = _sb3.normalize_obs(self.vecnorm, obs)
+        a, _ = self.model.predict(obs, deterministic=True)
+        return np.clip(np.asarray(a, dtype=np.float64).reshape(X.shape[0], -1), -1.0, 1.0)
+
+    def __call__(self, k: int, X: np.ndarray, xbar: np.ndarray) -> np.ndarray:
+        a = self.action(k, X, xbar)
+        if self.base is None:
+            return self.bound * a
+        B = np.asarray(self.base(k, X, xbar), dtype=np.float64)
+        return self.bound * np.clip(B / self.bound + self.rho * a, -1.0, 1.0)
+
+
+def policy_of(policy: Policy) -> Callable:
+    """f(k, X, xbar) = ``policy.control(k, X)`` (clipped to its box), reset at k = 0; ignores x̄."""
+    if not isinstance(policy, Policy):
+        raise TypeError(f"policy must be an agents.Policy, got {type(policy).__name__}")
+
+    def f(k, X, xbar):
+        if k == 0:
+            policy.reset()
+        return policy._clip(policy.control(k, X))
+    return f
+
+
+class ClosedLoopTracking:
+    """Stateless u = −K_k x − k_k^{j*}, j* = argmin_j V_k^j(x), of a :class:`LinearFeedbackPolicy`."""
+
+    def __init__(self, policy: LinearFeedbackPolicy):
+        if not isinstance(policy, LinearFeedbackPolicy):
+            raise TypeError(f"policy must be a LinearFeedbackPolicy, got {type(policy).__name__}")
+        self.policy = policy
+
+    def __call__(self, k: int, X: np.ndarray, xbar: np.ndarray) -> np.ndarray:
+        p = self.policy
+        j = np.argmin(p.values(k, X), axis=1)
+        return -X @ p.gains[k].T - p.feedforward[k, j]
+
+
+class PolicyOthers:
+    """``rollout(game, X0[, agent_types])`` of a population policy f (the deviation env's ``others=``)."""
+
+    def __init__(self, f: Callable):
+        if not callable(f):
+            raise TypeError(f"f must be a callable f(k, X, xbar) -> U, got {type(f).__name__}")
+        self.f = f
+
+    def rollout(self, game, X0, agent_types=None):
+        kw = {} if agent_types is None else {"agent_types": agent_types}
+        return policy_rollout(game, self.f, X0, **kw)
