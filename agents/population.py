@@ -34,7 +34,8 @@ from equilibrium.oracle.policy import policy_rollout
 from . import _sb3
 from .policies import LinearFeedbackPolicy, ObservationLayout, Policy
 
-__all__ = ["ClosedLoopTracking", "PolicyOthers", "SB3PopulationPolicy", "observations", "policy_of"]
+__all__ = ["ClosedLoopTracking", "PolicyOthers", "SB3PopulationPolicy", "exploitability_callback", "observations",
+           "policy_of"]
 
 
 def observations(layout: ObservationLayout, k: int, X: np.ndarray, xbar: np.ndarray, agent_types=None,
@@ -123,3 +124,51 @@ class PolicyOthers:
     def rollout(self, game, X0, agent_types=None):
         kw = {} if agent_types is None else {"agent_types": agent_types}
         return policy_rollout(game, self.f, X0, **kw)
+
+
+def exploitability_callback(game, X0, policy_from_model, every: int, *, agent_types=None, observes_mean=None):
+    """An SB3 callback recording the exact (or first-order) ε of the current shared policy on X0
+    every ``every`` training steps: ``callback.curve`` lists dicts (``train_steps``, ``mean_eps``,
+    ``max_eps``, ``social_cost``, ``wall_time``); ``policy_from_model(model, venv)`` → f(k, X, xbar).
+    The evaluation time is excluded from ``wall_time``."""
+    import time
+
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    from equilibrium.oracle.policy import policy_best_responses
+
+    every = int(every)
+    if every < 1:
+        raise ValueError(f"every must be a positive integer, got {every!r}")
+    kw = {} if agent_types is None else {"agent_types": agent_types}
+
+    class ExploitabilityCallback(BaseCallback):
+        def __init__(self):
+            super().__init__()
+            self.curve: list[dict] = []
+            self._next = 0
+            self._t0 = None
+            self._spent = 0.0
+
+        def _evaluate(self):
+            t = time.perf_counter()
+            f = policy_from_model(self.model, self.training_env)
+            r = policy_best_responses(game, f, X0, observes_mean=observes_mean, lower_bound=False, **kw)
+            self._spent += time.perf_counter() - t
+            self.curve.append({"train_steps": int(self.num_timesteps), "mean_eps": r.mean_eps, "max_eps": r.max_eps,
+                               "social_cost": r.mean_cost,
+                               "wall_time": time.perf_counter() - self._t0 - self._spent})
+
+        def _on_training_start(self) -> None:
+            self._t0 = time.perf_counter()
+
+        def _on_step(self) -> bool:
+            if self.num_timesteps >= self._next:
+                self._evaluate()
+                self._next = self.num_timesteps + every
+            return True
+
+        def _on_training_end(self) -> None:
+            self._evaluate()
+
+    return ExploitabilityCallback()

@@ -6,6 +6,7 @@ Commands and the functions they dispatch to (imported only when the command runs
   solve    experiments.solve:main(args)          equilibria of a game preset
   paper    experiments.paper:main(args)          the paper's experiments and figures
   render   experiments.render:main(args)         render episodes of the environment
+  learn    experiments.learn:main(args)          train a whole population, score it by exact ε
 
 A command module may define ``add_arguments(parser)`` to add its own options to its subcommand;
 without it, ``solve`` / ``paper`` / ``render`` accept any extra arguments, passed on as
@@ -51,6 +52,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "solve": ("experiments.solve", "compute the equilibria of a game preset"),
     "paper": ("experiments.paper", "reproduce the paper's experiments and figures"),
     "render": ("experiments.render", "render episodes of the environment"),
+    "learn": ("experiments.learn", "train a whole population (MARL, fictitious play), score it by exact ε"),
 }
 
 EXIT_USAGE = 2

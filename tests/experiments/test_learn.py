@@ -1,0 +1,51 @@
+"""``collective-choice learn`` end to end at tiny budgets (plumbing; nothing is expected to be learned).
+
+The numbers are checked against independent computations: the FP row's MFG cost against
+``fixed_points`` on the same X0 (recomputed here from the documented seed), and its mean ε against
+the equilibrium's own ε from the oracle when FP landed.
+"""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+pytest.importorskip("supersuit")
+
+from experiments.cli import main
+
+
+def test_learn_cli_end_to_end(tmp_path):
+    out = tmp_path / "learn"
+    code = main(["learn", "--learners", "fp,shared_ppo", "--n-agents", "4", "--seeds", "0,1", "--profile", "test",
+                 "--timesteps", "256", "--steps", "10", "--interim-draws", "2", "--out", str(out)])
+    assert code == 0
+    rows = json.loads((out / "learn_results.json").read_text())["rows"]
+    assert {(r["learner"], r["seed"]) for r in rows} == {("fp", 0), ("fp", 1), ("shared_ppo", 0), ("shared_ppo", 1)}
+    assert (out / "learn_summary.md").read_text().count("\n| ") >= 3
+    assert (out / "exploitability_vs_training.png").stat().st_size > 1000
+
+    from equilibrium import Empirical, exploitability
+    from equilibrium.presets import preset
+    p = preset("paper_binary")
+    game = p.game(steps=10)
+    for r in rows:
+        X0 = p.population().sample(4, np.random.default_rng(10**6 + r["seed"]))
+        eqs = game.fixed_points(Empirical(X0))
+        assert r["mfg_cost"] == pytest.approx(min(e.social_cost for e in eqs), rel=1e-12)
+        assert r["mean_eps"] >= 0 and r["max_eps"] >= r["mean_eps"]
+        assert len(r["curve"]["mean_eps"]) >= 2
+        if r["learner"] == "fp" and r["landed_iteration"] is not None:
+            match = [e for e in eqs if np.allclose(e.split, r["learned_split"])]
+            assert any(abs(r["mean_eps"] - exploitability(game, e, X0).mean()) <= 1e-10 * r["social_cost"]
+                       for e in match)
+    # --resume keeps the finished rows and runs nothing new
+    assert main(["learn", "--learners", "fp", "--n-agents", "4", "--seeds", "0", "--profile", "test",
+                 "--steps", "10", "--interim-draws", "2", "--out", str(out), "--resume"]) == 0
+    assert len(json.loads((out / "learn_results.json").read_text())["rows"]) == 4
+
+
+def test_learn_cli_rejects_unknown_learner(tmp_path, capsys):
+    assert main(["learn", "--learners", "dqn", "--out", str(tmp_path)]) == 2
