@@ -93,6 +93,35 @@ class ScaledActions(BaseParallelWrapper):
         return self.env.possible_agents
 
 
+class ResidualActions(ScaledActions):
+    """Residual form around a base population policy: u_i = b ⊙ clip(f_base(k, X, x̄)_i / b + ρ clip(a_i, −1, 1), −1, 1).
+
+    ``base``: a row-wise f(k, X, xbar) (physical units) evaluated on the env's current states, e.g.
+    :class:`~agents.population.ClosedLoopTracking` of the MFG policy; a = 0 reproduces it, so the
+    learner starts from that structure and learns a correction of at most ρ (in units of b).
+    """
+
+    def __init__(self, env, base, scale=None, residual_scale=0.3):
+        super().__init__(env, scale)
+        self.base = base
+        self.rho = float(residual_scale)
+        if not self.rho > 0:
+            raise ValueError(f"residual_scale must be > 0, got {residual_scale!r}")
+
+    def step(self, actions):
+        base = self.env.unwrapped
+        X = np.asarray(base.states, dtype=np.float64)
+        B = np.asarray(self.base(base.core.k, X, X.mean(axis=0)), dtype=np.float64)
+        names = base.possible_agents
+        b = self.bound
+        out = {}
+        for i, a in enumerate(names):  # the dict of the Parallel API (one entry per agent)
+            if a in actions:
+                out[a] = b * np.clip(B[i] / b + self.rho * np.clip(np.asarray(actions[a], dtype=np.float64), -1, 1),
+                                     -1.0, 1.0)
+        return self.env.step(out)
+
+
 class SharedShaping(BaseParallelWrapper):
     """Potential-based reward shaping for every agent: r_{i,k} + Φ_{k+1}(x_{i,k+1}) − Φ_k(x_{i,k}).
 
@@ -191,6 +220,11 @@ class SharedTask:
             of paper_binary (their largest |u| component is ≈ 40).
         shaping: None, "no_social" or "mfg": potential-based reward shaping (:class:`SharedShaping`)
             with the q = 0 LQR cost-to-go or the equilibrium's (lowest social cost, of the population).
+        residual: None, or "mfg": the learner outputs a correction around the MFG law of P0's
+            lowest-cost equilibrium with the target re-chosen by cost-to-go (:class:`ResidualActions`
+            with :class:`~agents.population.ClosedLoopTracking`; uniform presets): a learner that
+            starts from the mean-field structure (it knows that equilibrium), not from scratch.
+        residual_scale: ρ of the residual form.
     """
 
     n_agents: int
@@ -199,6 +233,8 @@ class SharedTask:
     steps: int | None = None
     action_scale: float | None = 50.0
     shaping: str | None = "no_social"
+    residual: str | None = None
+    residual_scale: float = 0.3
 
     def __post_init__(self):
         if isinstance(self.n_agents, bool) or not isinstance(self.n_agents, int) or self.n_agents < 1:
@@ -207,6 +243,10 @@ class SharedTask:
             raise ValueError(f"shaping must be None, 'no_social' or 'mfg', got {self.shaping!r}")
         if self.observation not in ("local", "mean"):
             raise ValueError(f"observation must be 'local' or 'mean', got {self.observation!r}")
+        if self.residual not in (None, "mfg"):
+            raise ValueError(f"residual must be None or 'mfg', got {self.residual!r}")
+        if self.residual is not None and self.nonuniform:
+            raise ValueError("residual='mfg' supports uniform presets only")
         if self.nonuniform:
             if self.shaping is not None:
                 raise ValueError(f"shaping must be None for a nonuniform preset ({self.preset!r}): the shaping "
@@ -229,6 +269,15 @@ class SharedTask:
     def population(self):
         return self._preset().population()
 
+    def residual_base(self):
+        """The base population policy of the residual form (None without residual)."""
+        if self.residual is None:
+            return None
+        from .policies import MFGPolicy
+        from .population import ClosedLoopTracking
+
+        return ClosedLoopTracking(MFGPolicy(self.game().fixed_points(self.population())[0]))
+
     def make_env(self, scaled: bool = True, **kw):
         """The ParallelEnv (float32 observations); for training (``scaled``): actions in [−1, 1] and
         the reward shaping of the task."""
@@ -243,7 +292,10 @@ class SharedTask:
                                                 population=self.population(), observation=self.observation, **kw)
         if not scaled:
             return env
-        env = ScaledActions(env, self.action_scale)
+        if self.residual is None:
+            env = ScaledActions(env, self.action_scale)
+        else:
+            env = ResidualActions(env, self.residual_base(), self.action_scale, self.residual_scale)
         if self.shaping == "no_social":
             env = SharedShaping(env, NoSocialPolicy(game))
         elif self.shaping == "mfg":
@@ -271,7 +323,7 @@ def make_shared_vec_env(task: SharedTask, n_envs: int = 1, seed: int | None = No
 class SharedPolicy(Policy):
     """The learned shared policy as a :class:`Policy`: obs → VecNormalize stats → PPO mean → b · a."""
 
-    def __init__(self, game, model, vecnorm, observation: str, bound):
+    def __init__(self, game, model, vecnorm, observation: str, bound, base=None, residual_scale=1.0):
         from .policies import _one_hot_types
 
         layout = ObservationLayout.for_mode(observation, game.n, game.l, game.steps, n_types=_one_hot_types(game))
@@ -280,11 +332,17 @@ class SharedPolicy(Policy):
         self.vecnorm = vecnorm
         self.observation = observation
         self.bound = np.asarray(bound, dtype=np.float64)
+        self.base, self.rho = base, float(residual_scale)
 
     def act(self, obs) -> np.ndarray:
         a, _ = self.model.predict(_sb3.normalize_obs(self.vecnorm, np.asarray(obs, dtype=np.float32)),
                                   deterministic=True)
-        return self.bound * np.clip(np.asarray(a, dtype=np.float64), -1.0, 1.0)
+        a = np.clip(np.asarray(a, dtype=np.float64), -1.0, 1.0)
+        if self.base is None:
+            return self.bound * a
+        k, X, _ = self.layout.decode(obs)
+        B = np.asarray(self.base(int(k[0]), X, X.mean(axis=0)), dtype=np.float64)
+        return self.bound * np.clip(B / self.bound + self.rho * a, -1.0, 1.0)
 
     def control(self, k, X) -> np.ndarray:
         X = np.asarray(X, dtype=np.float64)
@@ -308,7 +366,8 @@ class SharedLearner:
     def policy(self, env=None) -> SharedPolicy:
         base = (env or self.task.make_env(scaled=False)).unwrapped
         scale = base.action_bound if self.task.action_scale is None else self.task.action_scale
-        return SharedPolicy(base.game, self.model, self.vecnorm, self.task.observation, scale)
+        return SharedPolicy(base.game, self.model, self.vecnorm, self.task.observation, scale,
+                            base=self.task.residual_base(), residual_scale=self.task.residual_scale)
 
     def population_policy(self, agent_types=None, env=None):
         """The shared policy as the numpy population policy f(k, X, xbar) of
@@ -320,7 +379,8 @@ class SharedLearner:
         if pol.layout.n_types and agent_types is None:
             raise ValueError(f"agent_types (N,) is required: the observation of {self.task.preset!r} ends with a "
                              f"one-hot of {pol.layout.n_types} types")
-        return SB3PopulationPolicy(self.model, self.vecnorm, pol.layout, pol.bound, agent_types=agent_types)
+        return SB3PopulationPolicy(self.model, self.vecnorm, pol.layout, pol.bound, agent_types=agent_types,
+                                   base=pol.base, residual_scale=pol.rho)
 
     def save(self, path) -> Path:
         """Write ``model.zip``, ``vecnormalize.pkl`` and ``meta.json`` into the directory ``path``."""

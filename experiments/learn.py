@@ -26,7 +26,9 @@ Learners (``--learners``):
 * ``rl_fp`` — fictitious play whose best response is a PPO deviator trained in the deviation env
   against the current population (:func:`agents.fictitious_play.rl_fictitious_play`);
 * ``shared_ppo``, ``shared_sac`` — parameter sharing (IPPO-style PPO, shared SAC) on the
-  PettingZoo env (:func:`agents.shared.train_shared`), observation ``--observation``.
+  PettingZoo env (:func:`agents.shared.train_shared`), observation ``--observation``;
+* ``shared_ppo_mfg`` — shared PPO in residual form around the MFG law of P0's lowest-cost
+  equilibrium (``SharedTask(residual="mfg")``): it starts from the mean-field structure.
 
 The FP learners know the model (dynamics, costs, X0): they are planners, reported as such. Writes
 ``learn_results.json`` (one row per run, with curves), ``learn_summary.md`` (means and 95 %
@@ -45,7 +47,7 @@ import numpy as np
 
 __all__ = ["LEARNERS", "LearnConfig", "add_arguments", "evaluate_population", "main", "run_learner"]
 
-LEARNERS = ("fp", "fp_finite", "rl_fp", "shared_ppo", "shared_sac")
+LEARNERS = ("fp", "fp_finite", "rl_fp", "shared_ppo", "shared_ppo_mfg", "shared_sac")
 EVAL_SEED_OFFSET = 10**6
 
 
@@ -174,7 +176,7 @@ def _run_rl_fp(cfg, game, pop, N, seed, X0, types) -> dict:
             "interim": ex.per_draw["eps_mean"].tolist(), "curve": curve}
 
 
-def _run_shared(cfg, game, pop, N, seed, X0, types, algo: str) -> dict:
+def _run_shared(cfg, game, pop, N, seed, X0, types, algo: str, residual: str | None = None) -> dict:
     from agents.population import exploitability_callback
     from agents.profiles import profile as get_profile
     from agents.shared import SharedTask, train_shared
@@ -182,7 +184,7 @@ def _run_shared(cfg, game, pop, N, seed, X0, types, algo: str) -> dict:
 
     nonuniform = isinstance(game, NonuniformGame)
     task = SharedTask(N, preset=cfg.preset, observation=cfg.observation, steps=cfg.steps,
-                      shaping=None if nonuniform else "no_social")
+                      shaping=None if nonuniform else "no_social", residual=residual)
     prof = get_profile(cfg.profile)
     total = int(prof.shared_timesteps if cfg.timesteps is None else cfg.timesteps)
     every = cfg.eval_every or max(1, total // 10)
@@ -194,8 +196,11 @@ def _run_shared(cfg, game, pop, N, seed, X0, types, algo: str) -> dict:
     layout = ObservationLayout.from_env(base)
     bound = base.action_bound if task.action_scale is None else task.action_scale
 
+    res_base = task.residual_base()
+
     def f_of(model, venv, agent_types=types):
-        return SB3PopulationPolicy(model, venv, layout, bound, agent_types=agent_types)
+        return SB3PopulationPolicy(model, venv, layout, bound, agent_types=agent_types, base=res_base,
+                                   residual_scale=task.residual_scale)
     obs_mean = cfg.observation == "mean"
     cb = exploitability_callback(game, X0, f_of, every, agent_types=types, observes_mean=obs_mean)
     learner = train_shared(task, cfg.profile, seed=seed, algo=algo, timesteps=total, callback=cb)
@@ -220,6 +225,8 @@ def run_learner(cfg: LearnConfig, learner: str, N: int, seed: int) -> dict:
         row = _run_fp(cfg, game, pop, N, seed, X0, types, finite=learner == "fp_finite")
     elif learner == "rl_fp":
         row = _run_rl_fp(cfg, game, pop, N, seed, X0, types)
+    elif learner == "shared_ppo_mfg":
+        row = _run_shared(cfg, game, pop, N, seed, X0, types, "ppo", residual="mfg")
     else:
         row = _run_shared(cfg, game, pop, N, seed, X0, types, learner.removeprefix("shared_"))
     m, lo, hi = _ci(row["interim"])
@@ -285,7 +292,7 @@ def plot_curves(rows: list[dict], path: Path) -> Path | None:
         return None
     fig, (a1, a2) = figure(1, 2, size=(9.0, 3.6))
     colors = {"fp": "#1f77b4", "fp_finite": "#2ca02c", "rl_fp": "#d62728", "shared_ppo": "#9467bd",
-              "shared_sac": "#8c564b"}
+              "shared_ppo_mfg": "#e377c2", "shared_sac": "#8c564b"}
     seen = set()
     for r in rows:
         c = r["curve"]

@@ -25,6 +25,7 @@ from equilibrium.presets import preset
     (SharedTask(4, steps=12), "ppo"),
     (SharedTask(4, steps=12, observation="mean"), "sac"),
     (SharedTask(4, preset="paper_binary_preferences", steps=12, shaping=None, observation="mean"), "ppo"),
+    (SharedTask(4, steps=12, residual="mfg"), "ppo"),
 ])
 def test_adapter_reproduces_the_env_rollout(task, algo, tmp_path):
     learner = train_shared(task, "test", seed=0, algo=algo, timesteps=300)
@@ -36,8 +37,10 @@ def test_adapter_reproduces_the_env_rollout(task, algo, tmp_path):
     kw = {"agent_types": types} if task.nonuniform else {}
     f = learner.population_policy(agent_types=types)
     X2, U2 = policy_rollout(base.game, f, X0, **kw)
-    np.testing.assert_allclose(X2, X, rtol=0, atol=1e-9 * (1 + np.abs(X).max()))
-    np.testing.assert_allclose(U2, U, rtol=0, atol=1e-9 * (1 + np.abs(U).max()))
+    # the env path decodes float32 observations (the residual base sees float32 states): 1e-5 relative
+    tol = 1e-5 if task.residual else 1e-9
+    np.testing.assert_allclose(X2, X, rtol=0, atol=tol * (1 + np.abs(X).max()))
+    np.testing.assert_allclose(U2, U, rtol=0, atol=tol * (1 + np.abs(U).max()))
     r = policy_best_responses(base.game, f, X0, **kw)
     assert r.exact == (task.observation == "local")
     assert np.all(r.eps >= 0)
@@ -47,6 +50,22 @@ def test_adapter_reproduces_the_env_rollout(task, algo, tmp_path):
     assert back.algo == algo
     np.testing.assert_array_equal(policy_rollout(base.game, back.population_policy(agent_types=types), X0, **kw)[1],
                                   U2)
+
+
+def test_residual_actions_zero_correction_plays_the_base():
+    task = SharedTask(5, steps=12, residual="mfg")
+    env = task.make_env()
+    X0 = task.population().sample(5, np.random.default_rng(3))
+    env.reset(options={"X0": X0})
+    base = env.unwrapped
+    Xs = [np.array(base.states)]
+    while env.agents:
+        env.step({a: np.zeros(2, dtype=np.float32) for a in env.agents})
+        Xs.append(np.array(base.states))
+    X_ref, _ = policy_rollout(base.game, task.residual_base(), X0)
+    np.testing.assert_allclose(np.stack(Xs), X_ref, atol=1e-9 * np.abs(X_ref).max())
+    with pytest.raises(ValueError, match="residual"):
+        SharedTask(3, residual="nash")
 
 
 def test_nonuniform_adapter_needs_types():
