@@ -31,12 +31,13 @@ Empirical population X0 (paper section 3). Iteration t = 1, 2, …:
 Landing (``best_response="mean_field"``). Once every agent's best-response target has stayed the
 same for ``patience`` iterations, the remaining FP iterations average towards the limit path x̂
 of the best-response map with those targets held fixed (an affine map of the belief, whose
-fixed point solves one linear system), at the slow FP rate O(1/t). The method computes that
-limit directly and checks it: if the best response to x̂ picks the same targets for every agent,
-(targets, x̂) is an exact equilibrium (the split is a fixed point of F, eq:finiteop, and x̂ its
-mean path, Theorem ``theorem:fixedl``); it is returned as an :class:`~equilibrium.result.Equilibrium`
-and the final policy is its feedback law. If the check fails, FP continues. This is an
-acceleration of the FP limit, stated as such; the curve records the FP iterates before it.
+fixed point solves one linear system: y_λ of the targets' split for a uniform game), at the slow
+FP rate O(1/t). The method computes that limit directly and checks it: if the best response to
+x̂ picks the same targets for every agent, (targets, x̂) is an exact equilibrium (the split is a
+fixed point of F, eq:finiteop, and x̂ its mean path, Theorem ``theorem:fixedl``); it is returned
+as an :class:`~equilibrium.result.Equilibrium` and the final policy is its feedback law. If the
+check fails, FP continues. This is an acceleration of the FP limit, stated as such; the curve
+records the FP iterates before it.
 
 Landing (``best_response="finite_n"``). Once the targets are stable for ``patience`` iterations,
 plain best-response iteration (no averaging) from π̄^t is run with the oracle; if the targets stay
@@ -135,22 +136,18 @@ class _Belief:
         return choice, X, U, gain
 
     def limit(self, choice):
-        """The fixed point x̂ of path ↦ mean flow of the best response with ``choice`` held fixed
-        (affine in the path: one linear solve of size (K+1) n)."""
-        K, n = self.game.steps, self.game.n
-        X0 = self.pop.X0
+        """The fixed point x̂ of path ↦ mean flow of the best response with ``choice`` held fixed:
+        affine in the path, so one linear solve of size (K+1) n — y_λ in closed form for a uniform
+        game (Lemma ``lemma:existance1``), the nonuniform solver's ``solve_given`` (the same
+        affine system, section 5) for a NonuniformGame."""
+        g = self.game
+        if not self.nonuniform:
+            return g.mean_path(self.pop.mean, np.bincount(choice, minlength=g.l) / self.pop.size)
+        from .nonuniform_solver import _EmpiricalStats
 
-        def flow(path):
-            e = self.equilibrium(path, choice)
-            return e.rollout(X0, choice, **self.kw)[0].mean(axis=1).ravel()
-        base = flow(np.zeros((K + 1, n)))
-        D = (K + 1) * n
-        T = np.empty((D, D))
-        for c in range(D):  # loop over path coordinates (affine map by unit impulses)
-            e = np.zeros(D)
-            e[c] = 1.0
-            T[:, c] = flow(e.reshape(K + 1, n)) - base
-        return np.linalg.solve(np.eye(D) - T, base).reshape(K + 1, n)
+        st = _EmpiricalStats(g, self.pop, self.kw["agent_types"])
+        P, m1 = st.stats_from_choices(choice)
+        return st.solve_given(P, m1).reshape(g.steps + 1, g.n)
 
 
 def _average_policy(Xs, Us, gain) -> AffineFeedbackPolicy:
