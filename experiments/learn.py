@@ -19,6 +19,9 @@ against every MFG equilibrium of Empirical(X0) (``fixed_points``, paper section 
 
 Learners (``--learners``):
 
+* ``mfg_p0`` — reference, nothing is trained: every agent plays the MFG law of P0's lowest-cost
+  equilibrium (section 4's decentralized policy, computed without X0; the base of ``shared_ppo_mfg``);
+
 * ``fp`` — model-based fictitious play with the exact mean-field best response
   (:func:`equilibrium.fictitious_play`): lands on an equilibrium of ``fixed_points``;
 * ``fp_finite`` — the same with the exact finite-N best response (the ε oracle): lands on a Nash
@@ -47,7 +50,8 @@ import numpy as np
 
 __all__ = ["LEARNERS", "LearnConfig", "add_arguments", "evaluate_population", "main", "run_learner"]
 
-LEARNERS = ("fp", "fp_finite", "rl_fp", "shared_ppo", "shared_ppo_mfg", "shared_sac")
+LEARNERS = ("mfg_p0", "fp", "fp_finite", "rl_fp", "shared_ppo", "shared_ppo_mfg", "shared_sac")
+MODEL_LEARNERS = ("mfg_p0", "fp", "fp_finite")
 EVAL_SEED_OFFSET = 10**6
 
 
@@ -153,6 +157,26 @@ def _run_fp(cfg, game, pop, N, seed, X0, types, finite: bool) -> dict:
     return {**ev, "wall_time": wall, "train_steps": 0, "interim": draws, "curve": curve, **extra}
 
 
+def _run_mfg_p0(cfg, game, pop, N, seed, X0, types) -> dict:
+    from agents.policies import MFGPolicy
+    from agents.population import policy_of
+    from equilibrium import expected_policy_exploitability
+
+    t0 = time.perf_counter()
+    eq = game.fixed_points(pop)[0]
+    wall = time.perf_counter() - t0
+
+    def make(agent_types):
+        return policy_of(MFGPolicy(eq, **_tkw(agent_types)))
+    ev = evaluate_population(game, make(types), X0, types, observes_mean=False)
+    ex = expected_policy_exploitability(game, make(types), pop, N, np.random.default_rng([seed, 1]),
+                                        samples=cfg.interim_draws, observes_mean=False,
+                                        policy_for=make if types is not None else None)
+    curve = {"iteration": [0], "mean_eps": [ev["mean_eps"]], "max_eps": [ev["max_eps"]],
+             "social_cost": [ev["social_cost"]]}
+    return {**ev, "wall_time": wall, "train_steps": 0, "interim": ex.per_draw["eps_mean"].tolist(), "curve": curve}
+
+
 def _run_rl_fp(cfg, game, pop, N, seed, X0, types) -> dict:
     from agents.fictitious_play import rl_fictitious_play
     from equilibrium import expected_policy_exploitability
@@ -221,7 +245,9 @@ def run_learner(cfg: LearnConfig, learner: str, N: int, seed: int) -> dict:
         raise ValueError(f"learner must be one of {LEARNERS}, got {learner!r}")
     game, pop = _preset(cfg)
     X0, types = _draw(game, pop, N, np.random.default_rng(EVAL_SEED_OFFSET + seed))
-    if learner in ("fp", "fp_finite"):
+    if learner == "mfg_p0":
+        row = _run_mfg_p0(cfg, game, pop, N, seed, X0, types)
+    elif learner in ("fp", "fp_finite"):
         row = _run_fp(cfg, game, pop, N, seed, X0, types, finite=learner == "fp_finite")
     elif learner == "rl_fp":
         row = _run_rl_fp(cfg, game, pop, N, seed, X0, types)
@@ -231,7 +257,7 @@ def run_learner(cfg: LearnConfig, learner: str, N: int, seed: int) -> dict:
         row = _run_shared(cfg, game, pop, N, seed, X0, types, learner.removeprefix("shared_"))
     m, lo, hi = _ci(row["interim"])
     row.update({"learner": learner, "preset": cfg.preset, "n_agents": N, "seed": seed,
-                "observation": cfg.observation if learner not in ("fp", "fp_finite") else "model",
+                "observation": cfg.observation if learner not in MODEL_LEARNERS else "model",
                 "profile": cfg.profile, "interim_eps": m, "interim_eps_ci": [lo, hi]})
     return row
 
@@ -291,7 +317,7 @@ def plot_curves(rows: list[dict], path: Path) -> Path | None:
     if not rows:
         return None
     fig, (a1, a2) = figure(1, 2, size=(9.0, 3.6))
-    colors = {"fp": "#1f77b4", "fp_finite": "#2ca02c", "rl_fp": "#d62728", "shared_ppo": "#9467bd",
+    colors = {"mfg_p0": "#7f7f7f", "fp": "#1f77b4", "fp_finite": "#2ca02c", "rl_fp": "#d62728", "shared_ppo": "#9467bd",
               "shared_ppo_mfg": "#e377c2", "shared_sac": "#8c564b"}
     seen = set()
     for r in rows:
@@ -301,7 +327,9 @@ def plot_curves(rows: list[dict], path: Path) -> Path | None:
         lab = None if label in seen else label
         seen.add(label)
         ls = "-" if r["n_agents"] == min(x["n_agents"] for x in rows) else "--"
-        if r["learner"] in ("fp", "fp_finite"):
+        if r["learner"] == "mfg_p0":
+            continue
+        if r["learner"] in MODEL_LEARNERS:
             a1.plot(c["iteration"], share, ls, color=colors[r["learner"]], lw=1, label=lab)
             a1.plot(c["iteration"][-1], r["eps_share"], "o", color=colors[r["learner"]], ms=3)
         else:
@@ -372,7 +400,7 @@ def main(args: argparse.Namespace) -> int:
     for learner in cfg.learners:
         for N in cfg.n_agents:
             for seed in cfg.seeds:
-                obs = cfg.observation if learner not in ("fp", "fp_finite") else "model"
+                obs = cfg.observation if learner not in MODEL_LEARNERS else "model"
                 if (learner, obs, N, seed, cfg.preset, cfg.profile) in done:
                     continue
                 t0 = time.perf_counter()

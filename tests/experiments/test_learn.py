@@ -47,5 +47,22 @@ def test_learn_cli_end_to_end(tmp_path):
     assert len(json.loads((out / "learn_results.json").read_text())["rows"]) == 4
 
 
+def test_learn_mfg_reference_row(tmp_path):
+    """The non-learning reference: its cost and ε are those of P0's equilibrium laws on X0."""
+    out = tmp_path / "ref"
+    assert main(["learn", "--learners", "mfg_p0", "--n-agents", "6", "--seeds", "3", "--steps", "10",
+                 "--interim-draws", "2", "--out", str(out)]) == 0
+    (row,) = json.loads((out / "learn_results.json").read_text())["rows"]
+    from equilibrium import exploitability
+    from equilibrium.presets import preset
+    p = preset("paper_binary")
+    game = p.game(steps=10)
+    X0 = p.population().sample(6, np.random.default_rng(10**6 + 3))
+    eq = game.fixed_points(p.population())[0]
+    X, U = eq.rollout(X0)
+    assert row["social_cost"] == pytest.approx(game.cost(X, U).mean(), rel=1e-12)
+    assert row["mean_eps"] == pytest.approx(exploitability(game, eq, X0).mean(), rel=1e-9, abs=1e-12)
+
+
 def test_learn_cli_rejects_unknown_learner(tmp_path, capsys):
     assert main(["learn", "--learners", "dqn", "--out", str(tmp_path)]) == 2
