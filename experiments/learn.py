@@ -330,12 +330,15 @@ def plot_curves(rows: list[dict], path: Path) -> Path | None:
         if r["learner"] == "mfg_p0":
             continue
         if r["learner"] in MODEL_LEARNERS:
-            a1.plot(c["iteration"], share, ls, color=colors[r["learner"]], lw=1, label=lab)
+            # the population playing the latest best response BR^t (the average policy π̄^t sits
+            # between the targets while they still move; see equilibrium.fictitious_play)
+            br = np.asarray(c.get("br_mean_eps", c["mean_eps"])) / np.maximum(np.asarray(c["social_cost"]), 1e-300)
+            a1.plot(c["iteration"], br, ls, color=colors[r["learner"]], lw=1, label=lab)
             a1.plot(c["iteration"][-1], r["eps_share"], "o", color=colors[r["learner"]], ms=3)
         else:
             a2.plot(np.maximum(c["train_steps"], 1), share, ls, color=colors[r["learner"]], lw=1, label=lab)
     a1.set(yscale="log", xlabel="fictitious-play iteration", ylabel="mean ε / social cost",
-           title="model-based FP (dot: final policy)")
+           title="model-based FP: latest best response (dot: landed policy)")
     a2.set(yscale="log", xscale="log", xlabel="training env steps", ylabel="mean ε / social cost",
            title="RL learners")
     for a in (a1, a2):
