@@ -5,22 +5,26 @@ The only package of the project that imports torch (through stable-baselines3, i
 paired statistics stay light).
 """
 
+try:  # equilibrium's import runs the package-layout check (equilibrium/_packages.py)
+    from equilibrium import _packages  # noqa: F401
+except ImportError as exc:  # `equilibrium` is another distribution's package
+    raise ImportError(f"collective-choice: {exc}; the top-level package 'equilibrium' is not this project's") from exc
+
 from .evaluation import PairedEvaluation, mean_ci, paired_evaluation, ratio_ci_bootstrap, ratio_ci_delta
 from .policies import (
-    LinearFeedbackPolicy,
     MajorityPolicy,
     MFGPolicy,
     NoSocialPolicy,
     ObservationLayout,
     Policy,
     RandomPolicy,
+    TrackingPolicy,
     no_social_game,
 )
 from .profiles import PROFILES, TrainingProfile, profile
 
 __all__ = [
     "PROFILES",
-    "LinearFeedbackPolicy",
     "MFGPolicy",
     "MajorityPolicy",
     "NoSocialPolicy",
@@ -28,6 +32,7 @@ __all__ = [
     "PairedEvaluation",
     "Policy",
     "RandomPolicy",
+    "TrackingPolicy",
     "TrainingProfile",
     "mean_ci",
     "no_social_game",

@@ -125,7 +125,7 @@ class ResidualActions(ScaledActions):
 class SharedShaping(BaseParallelWrapper):
     """Potential-based reward shaping for every agent: r_{i,k} + Φ_{k+1}(x_{i,k+1}) − Φ_k(x_{i,k}).
 
-    Φ_k(x) = −min_j V_k^j(x) with the value functions of a :class:`~agents.policies.LinearFeedbackPolicy`
+    Φ_k(x) = −min_j V_k^j(x) with the value functions of a :class:`~agents.policies.TrackingPolicy`
     (``NoSocialPolicy``: the q = 0 LQR cost-to-go, no knowledge of any equilibrium; ``MFGPolicy``:
     the equilibrium's tracking cost-to-go), Φ_K ≡ 0. Each agent's shaped return is its true return
     plus −Φ_0(x_{i,0}), which no policy can change, and Φ depends on the agent's own state only, so
@@ -344,7 +344,7 @@ class SharedPolicy(Policy):
         B = np.asarray(self.base(int(k[0]), X, X.mean(axis=0)), dtype=np.float64)
         return self.bound * np.clip(B / self.bound + self.rho * a, -1.0, 1.0)
 
-    def control(self, k, X) -> np.ndarray:
+    def control(self, k, X, *, agent_types=None) -> np.ndarray:
         X = np.asarray(X, dtype=np.float64)
         return self.act(self.layout.encode(k, X, dtype=np.float32))
 

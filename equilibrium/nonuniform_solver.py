@@ -27,8 +27,19 @@ assignment whose path reproduces it.
   with some path is a threshold assignment. All per-type count vectors are enumerated
   (Π_θ C(N_θ + l − 1, l − 1) candidates, the nonuniform analogue of Theorem ``theorem:fixed1`` and
   of eq:finiteop) and each candidate is verified by exact counting: this finds *every* fixed point.
-* Otherwise (quadric basins), best-response iteration c ← choices(x̂(c)) from the same starts,
-  with cycle detection; it finds the fixed points that attract some start, not necessarily all.
+* Otherwise (quadric basins), the lifted-partition enumeration of
+  :mod:`equilibrium.nonuniform_exhaustive`: the candidate assignments are the labelings that
+  some path can produce (interval runs for n = 1, cells of a lifted hyperplane arrangement for
+  n ≥ 2, l = 2; all lᴺ labelings for l ≥ 3), each screened and verified: also *every* fixed point.
+* When the exhaustive search has more than ``max_lattice`` candidates (or ``exhaustive=False``):
+  best-response iteration c ← choices(x̂(c)) from the starts above, with cycle detection; it finds
+  the fixed points that attract some start, not necessarily all (``complete`` is False).
+
+Completeness. The result's ``complete`` is True exactly when an exhaustive search ran (Empirical
+only). Multi-start searches (Newton for distributions, best response for Empirical) report a
+:class:`~equilibrium.result.Coverage`: how many starts reached each fixed point and the
+Good–Turing estimate f₁/n of the chance that one more start would find a new one (a heuristic;
+tests check the default starts against families whose answer is known otherwise).
 
 Every returned equilibrium is re-verified: Empirical fixed points reproduce their own choices
 exactly and have residual |G_p(x̂) − x̂|_∞ at rounding level.
@@ -44,10 +55,11 @@ import numpy as np
 from ._blas import single_threaded_blas
 from .fixed_points import NoFixedPointError, simplex_lattice
 from .gaussian_polytope import StandardPolytope
+from .nonuniform_exhaustive import DegenerateArrangement, consistent_assignments, count_text, plan_search
 from .nonuniform_quadric import argmin_cells
 from .nonuniform_result import BasinStatistics, NonuniformEquilibrium, PathCoefficients
 from .populations import Empirical, Gaussian, GaussianMixture
-from .result import Equilibria
+from .result import Coverage, Equilibria
 
 __all__ = ["make_statistics", "nonuniform_fixed_points"]
 
@@ -349,7 +361,7 @@ class _EmpiricalStats(_Stats):
         return float(np.mean(V.min(axis=1)))
 
 
-def make_statistics(game, population, agent_types=None, **options) -> _Stats:
+def make_statistics(game, population, *, agent_types=None, **options) -> _Stats:
     """The basin-statistics engine of ``population`` for ``game`` (see the module docstring)."""
     if isinstance(population, Empirical):
         if population.n != game.n:
@@ -370,11 +382,13 @@ def make_statistics(game, population, agent_types=None, **options) -> _Stats:
 # ---------------------------------------------------------------------------------------------
 # the search
 # ---------------------------------------------------------------------------------------------
-def nonuniform_fixed_points(game, population, agent_types=None, *, tol: float = 1e-9, max_iter: int = 40,
+def nonuniform_fixed_points(game, population, *, agent_types=None, tol: float = 1e-9, max_iter: int = 40,
                             lattice: int | None = None, uniform_starts: bool = True, starts=(),
                             dedupe: float = 1e-6, exhaustive: bool | None = None, max_lattice: int = 2_000_000,
                             allow_empty: bool = False, stability: bool = True, **stat_options) -> Equilibria:
-    """Every fixed point x̂ = G_p(x̂) found (module docstring), sorted by social cost (ascending).
+    """The fixed points x̂ = G_p(x̂) found (module docstring), sorted by social cost (ascending): all
+    of them when the result's ``complete`` is True (exhaustive Empirical search), else those the
+    starts reached (``coverage`` says how well).
 
     Args:
         game: the :class:`~equilibrium.nonuniform.NonuniformGame`.
@@ -388,14 +402,19 @@ def nonuniform_fixed_points(game, population, agent_types=None, *, tol: float = 
             of the type's M_j; for Empirical populations with the Gaussian fitted to X0).
         starts: extra start paths, each (K+1, n).
         dedupe: two fixed points are the same if their paths differ by ≤ dedupe · scale.
-        exhaustive: Empirical only: enumerate all per-type count vectors (requires every type to
-            be a half-space type); None: whenever possible and at most ``max_lattice`` candidates.
+        exhaustive: Empirical only: True: the exhaustive search (count enumeration for half-space
+            types, lifted-partition enumeration otherwise; ValueError beyond ``max_lattice``
+            candidates); False: multi-start best response; None: exhaustive whenever it has at
+            most ``max_lattice`` candidates.
+        max_lattice: the largest number of candidates of an exhaustive search run by default.
         allow_empty: return an empty list instead of raising :class:`NoFixedPointError`.
         stability: compute the spectral radius of the Jacobian (distributions).
         stat_options: quadric method options (tol, qmc_log2, reps, seed, fd_step).
 
     Returns:
-        :class:`~equilibrium.result.Equilibria` of :class:`NonuniformEquilibrium`.
+        :class:`~equilibrium.result.Equilibria` of :class:`NonuniformEquilibrium`, with
+        ``complete`` (True: exhaustive), ``coverage`` (multi-start searches, else None),
+        ``method`` and a ``message`` that says which search ran and why.
     """
     with single_threaded_blas():
         return _fixed_points(game, population, agent_types, tol, max_iter, lattice, uniform_starts, starts, dedupe,
@@ -404,26 +423,54 @@ def nonuniform_fixed_points(game, population, agent_types=None, *, tol: float = 
 
 def _fixed_points(game, population, agent_types, tol, max_iter, lattice, uniform_starts, starts, dedupe,
                   exhaustive, max_lattice, allow_empty, stability, stat_options) -> Equilibria:
-    st = make_statistics(game, population, agent_types, **stat_options)
+    st = make_statistics(game, population, agent_types=agent_types, **stat_options)
     l = game.l
     start_paths = []
     found: list[tuple[np.ndarray, float, int, str]] = []
+    reached_known: list[np.ndarray] = []   # Newton starts stopped next to a fixed point already found
     notes: list[str] = []
     best = (np.inf, "")
+    complete = False
+    why = ""
     if isinstance(st, _EmpiricalStats):
         all_half = all(d.halfspace for d in game._data)
-        size = prod(comb(int(c) + l - 1, l - 1) for c in st.counts)
-        use_exh = all_half and size <= max_lattice if exhaustive is None else bool(exhaustive)
-        if use_exh and not all_half:
-            raise ValueError("exhaustive=True needs every type to have one M for all targets (half-space basins); "
-                             "with target-dependent M use exhaustive=False (best-response iteration)")
-        if use_exh and size > max_lattice:
-            raise ValueError(f"the exhaustive search has {size} count vectors, more than max_lattice = {max_lattice}")
-        if use_exh:
-            method = f"exhaustive count enumeration ({size} candidates)"
-            for x, res in _empirical_exhaustive(game, st):
-                found.append((x, res, 0, "enumeration"))
+        if all_half:
+            size = prod(comb(int(c) + l - 1, l - 1) for c in st.counts)
+            use_exh = size <= max_lattice if exhaustive is None else bool(exhaustive)
+            if use_exh and size > max_lattice:
+                raise ValueError(f"the exhaustive search has {size} count vectors, more than max_lattice = "
+                                 f"{max_lattice}")
+            if use_exh:
+                method = f"exhaustive count enumeration ({size} candidates)"
+                for x, res in _empirical_exhaustive(game, st):
+                    found.append((x, res, 0, "enumeration"))
+            else:
+                why = ("exhaustive=False" if exhaustive is not None else
+                       f"the count enumeration has {size} candidates > max_lattice = {max_lattice}")
         else:
+            plan = plan_search(game, st)
+            use_exh = plan.candidates <= max_lattice if exhaustive is None else bool(exhaustive)
+            if use_exh and plan.candidates > max_lattice:
+                raise ValueError(f"the exhaustive quadric search has {count_text(plan.candidates)} candidate "
+                                 f"assignments, more than max_lattice = {max_lattice} ({plan.description})")
+            if use_exh:
+                method = plan.description
+                try:
+                    hits, screened = consistent_assignments(game, st, plan)
+                except DegenerateArrangement as err:
+                    if exhaustive:
+                        raise
+                    use_exh, why = False, str(err)
+                else:
+                    notes.append(f"{screened} candidate(s) passed the screen")
+                    for x, res, _ch in hits:
+                        found.append((x, res, 0, "enumeration"))
+            else:
+                why = ("exhaustive=False" if exhaustive is not None else
+                       f"the exhaustive quadric search has {count_text(plan.candidates)} candidate assignments "
+                       f"> max_lattice = {max_lattice}")
+        complete = use_exh
+        if not use_exh:
             method = "best-response iteration on assignments (multi-start)"
             start_paths = _starts(game, st, population, lattice, uniform_starts, starts)
             for name, x0 in start_paths:
@@ -433,39 +480,62 @@ def _fixed_points(game, population, agent_types, tol, max_iter, lattice, uniform
                 else:
                     notes.append(f"{name}: {note}")
     else:
+        if exhaustive:
+            raise ValueError("exhaustive=True is for Empirical populations: there is no certified search for "
+                             "Gaussian / mixture populations (multi-start Newton with a coverage report)")
         method = "Newton (structured Jacobian), multi-start"
+        why = "no certified search for Gaussian / mixture populations"
         start_paths = _starts(game, st, population, lattice, uniform_starts, starts)
         for name, x0 in start_paths:
             x, res, it, status = _newton(st, x0, tol, max_iter, [f[0] for f in found])
             scale = max(1.0, float(np.max(np.abs(x))))
             if status == "converged":
                 found.append((x, res, it, name))
-            elif status != "duplicate" and res / scale < best[0]:
+            elif status == "duplicate":
+                reached_known.append(x)
+            elif res / scale < best[0]:
                 best = (res / scale, f"{name} ({it} iterations: {status})")
     eqs = []
     paths = []
+    hits = []
     for x, _res, it, name in found:
         scale = max(1.0, float(np.max(np.abs(x))))
-        if any(np.max(np.abs(x - p)) <= dedupe * scale for p in paths):
+        near = [k for k, p in enumerate(paths) if np.max(np.abs(x - p)) <= dedupe * scale]
+        if near:
+            hits[near[0]] += 1
             continue
         paths.append(x)
+        hits.append(1)
         eqs.append(_build(game, st, population, x, method, it, name, stability))
-    eqs.sort(key=lambda e: e.social_cost)
+    for x in reached_known:     # _newton's "duplicate": within 1e-4 · scale of a found fixed point
+        if paths:
+            hits[int(np.argmin([np.max(np.abs(x - p)) for p in paths]))] += 1
+    order = sorted(range(len(eqs)), key=lambda k: eqs[k].social_cost)
+    eqs = [eqs[k] for k in order]
+    coverage = None if complete else Coverage.from_hits(len(start_paths), [hits[k] for k in order])
     origin = f" from {len(start_paths)} start(s)" if start_paths else ""
+    if complete:
+        status = "complete: every fixed point of G_p (exhaustive search"
+        status += f"; {notes[0]})" if notes else ")"
+    else:
+        status = (f"not certified complete ({why}): {coverage}")
     msg = (f"{len(eqs)} fixed point(s) of G_p found by {method}{origin} "
-           f"({st.n_evaluations} G_p / statistics evaluations)")
+           f"({st.n_evaluations} G_p / statistics evaluations); {status}")
     if not eqs:
         if isinstance(st, _EmpiricalStats):
             detail = "; ".join(notes[:6]) if notes else "no consistent count vector"
-            msg = (f"no fixed point of G_p found by {method}: {detail}. A finite population may have no "
-                   "equilibrium (Theorem theorem:fixed1 (iii) in the uniform case)")
+            msg = (f"no fixed point of G_p found by {method}: {detail}. "
+                   + ("The search is exhaustive: this finite population has no equilibrium. " if complete else
+                      f"The search is not exhaustive ({why}). ")
+                   + "A finite population may have no equilibrium (Theorem theorem:fixed1 (iii) in the uniform case)")
         else:
             msg = (f"no fixed point of G_p found by {method} from {len(start_paths)} start(s): best relative residual "
                    f"{best[0]:.3g} from start {best[1]}, above tol = {tol:g}. Try more starts (lattice=, starts=) "
                    "or a looser tol if the quadric quadrature error is the limit")
         if not allow_empty:
             raise NoFixedPointError(msg)
-    return Equilibria(eqs, method=method, message=msg, n_evaluations=st.n_evaluations)
+    return Equilibria(eqs, method=method, message=msg, n_evaluations=st.n_evaluations, complete=complete,
+                      coverage=coverage)
 
 
 def _starts(game, st: _Stats, population, lattice, uniform_starts, extra):
