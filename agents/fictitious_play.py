@@ -162,7 +162,7 @@ def rl_fictitious_play(n_agents: int, *, preset: str = "paper_binary", iteration
 
         def make(base=base):
             env = CollectiveChoiceDeviationEnv(int(n_agents), game=game, population=pop, initial_states="fixed",
-                                               X0=X0, others=PolicyOthers(base), observation=observation,
+                                               X0=X0, others=PolicyOthers(base, game), observation=observation,
                                                oracle=False)
             return Monitor(PolicyResidual(env, base, residual_scale))
         venv = DummyVecEnv([make for _ in range(int(prof.n_envs.get(algo, 1)))])

@@ -14,11 +14,11 @@ numpy population policy U = f(k, X, xbar) that :mod:`equilibrium.oracle.policy` 
 * :func:`policy_of` — an :class:`~agents.policies.Policy` (it ignores x̄): f(k, X, xbar) =
   ``policy.control(k, X)`` clipped to its box, with ``reset()`` at k = 0 (a new episode).
 * :class:`ClosedLoopTracking` — stateless u = −K_k x − k_k^{j*(k, x)} with the target re-chosen at
-  every step by least cost-to-go of a :class:`~agents.policies.LinearFeedbackPolicy` (the q = 0 LQR
+  every step by least cost-to-go of a :class:`~agents.policies.TrackingPolicy` (the q = 0 LQR
   of :class:`~agents.policies.NoSocialPolicy`, or an equilibrium's); on the policy's own path it
   equals the start-choice law (dynamic programming, see :mod:`agents.policies`). Row-wise, so it is
   a valid base for a single deviator and for the whole population at once.
-* :class:`PolicyOthers` — ``rollout(game, X0)`` for the ``others=`` argument of the deviation env.
+* :class:`PolicyOthers` — ``rollout(X0)`` for the ``others=`` argument of the deviation env.
 
 Everything here is row-wise: row i's control depends on (k, x_i, x̄_k) and its type only.
 """
@@ -32,7 +32,7 @@ import numpy as np
 from equilibrium.oracle.policy import policy_rollout
 
 from . import _sb3
-from .policies import LinearFeedbackPolicy, ObservationLayout, Policy
+from .policies import ObservationLayout, Policy, TrackingPolicy
 
 __all__ = ["ClosedLoopTracking", "PolicyOthers", "SB3PopulationPolicy", "exploitability_callback", "observations",
            "policy_of"]
@@ -100,30 +100,33 @@ def policy_of(policy: Policy) -> Callable:
 
 
 class ClosedLoopTracking:
-    """Stateless u = −K_k x − k_k^{j*}, j* = argmin_j V_k^j(x), of a :class:`LinearFeedbackPolicy`."""
+    """Stateless u = −K_{j*,k}^θ x − f_{j*,k}^θ, j* = argmin_j V_{j,k}^θ(x), of a :class:`TrackingPolicy`
+    (rows of type ``agent_types``, or the policy's own types)."""
 
-    def __init__(self, policy: LinearFeedbackPolicy):
-        if not isinstance(policy, LinearFeedbackPolicy):
-            raise TypeError(f"policy must be a LinearFeedbackPolicy, got {type(policy).__name__}")
+    def __init__(self, policy: TrackingPolicy, *, agent_types=None):
+        if not isinstance(policy, TrackingPolicy):
+            raise TypeError(f"policy must be a TrackingPolicy, got {type(policy).__name__}")
         self.policy = policy
+        self.agent_types = agent_types
 
     def __call__(self, k: int, X: np.ndarray, xbar: np.ndarray) -> np.ndarray:
         p = self.policy
-        j = np.argmin(p.values(k, X), axis=1)
-        return -X @ p.gains[k].T - p.feedforward[k, j]
+        kw = {} if self.agent_types is None else {"agent_types": self.agent_types}
+        j = np.argmin(p.values(k, X, **kw), axis=1)
+        return p.target_controls(k, X, **kw)[np.arange(X.shape[0]), j]
 
 
 class PolicyOthers:
-    """``rollout(game, X0[, agent_types])`` of a population policy f (the deviation env's ``others=``)."""
+    """``rollout(X0, *, agent_types=None)`` of a population policy f in ``game`` (the deviation env's
+    ``others=``, the signature of :meth:`Equilibrium.rollout`)."""
 
-    def __init__(self, f: Callable):
+    def __init__(self, f: Callable, game):
         if not callable(f):
             raise TypeError(f"f must be a callable f(k, X, xbar) -> U, got {type(f).__name__}")
-        self.f = f
+        self.f, self.game = f, game
 
-    def rollout(self, game, X0, agent_types=None):
-        kw = {} if agent_types is None else {"agent_types": agent_types}
-        return policy_rollout(game, self.f, X0, **kw)
+    def rollout(self, X0, *, agent_types=None):
+        return policy_rollout(self.game, self.f, X0, agent_types=agent_types)
 
 
 def exploitability_callback(game, X0, policy_from_model, every: int, *, agent_types=None, observes_mean=None):

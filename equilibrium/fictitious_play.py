@@ -128,9 +128,9 @@ class _Belief:
         e = self.equilibrium(path)
         X0 = self.pop.X0
         choice = np.argmin(e.cost_to_go(X0, **self.kw), axis=1)
-        X, U = e.rollout(X0, choice, **self.kw)
+        X, U = e.rollout(X0, choice=choice, **self.kw)
         if self.nonuniform:
-            gain = np.swapaxes(e.tracking.gain[self.kw["agent_types"], :, choice], 0, 1)
+            gain = np.swapaxes(e.typed_tracking.gain[self.kw["agent_types"], :, choice], 0, 1)
         else:
             gain = self.game.gains.K
         return choice, X, U, gain
@@ -291,7 +291,7 @@ def _finalize(game, bel: _Belief, xhat, choice) -> Equilibrium:
     if bel.nonuniform:
         e = bel.equilibrium(xhat, choice, method="fictitious play (landed)")
         object.__setattr__(e, "residual", float(np.max(np.abs(
-            e.rollout(bel.pop.X0, choice, **bel.kw)[0].mean(axis=1) - xhat))))
+            e.rollout(bel.pop.X0, choice=choice, **bel.kw)[0].mean(axis=1) - xhat))))
         object.__setattr__(e, "social_cost", float(np.mean(e.anticipated_cost(bel.pop.X0, **bel.kw))))
         return e
     eq = _build(game, bel.pop, counts, 0.0, "fictitious play (landed)")

@@ -100,18 +100,15 @@ class AffineFeedbackPolicy:
 
     @classmethod
     def from_equilibrium(cls, eq, X0, *, agent_types=None) -> AffineFeedbackPolicy:
-        """The equilibrium's own feedback laws for the agents of X0 (targets c_i = ``eq.choice(X0)``)."""
+        """The equilibrium's own feedback laws for the agents of X0 (targets c_i = ``eq.choice(X0)``;
+        per-type gains of ``eq.typed_tracking`` in a NonuniformGame, the shared K_k otherwise)."""
+        a = eq._types(agent_types, np.shape(X0)[0])
+        ch = eq.choice(X0, agent_types=a)
+        tt = eq.typed_tracking
+        ff = np.swapaxes(tt.feedforward[a, :, ch], 0, 1)              # (K, N, m)
         if isinstance(eq.game, NonuniformGame):
-            a = eq._types(agent_types, np.shape(X0)[0])
-            ch = eq.choice(X0, a)
-            tr = eq.tracking
-            gain = np.swapaxes(tr.gain[a, :, ch], 0, 1)           # (K, N, m, n)
-            ff = np.swapaxes(tr.feedforward[a, :, ch], 0, 1)      # (K, N, m)
-            return cls(gain, ff)
-        if agent_types is not None:
-            raise ValueError("agent_types is only for a NonuniformGame (section 5)")
-        ch = eq.choice(X0)
-        return cls(eq.game.gains.K, eq.tracking.feedforward[:, ch])
+            return cls(np.swapaxes(tt.gain[a, :, ch], 0, 1), ff)      # (K, N, m, n)
+        return cls(eq.game.gains.K, ff)
 
     @property
     def observes_mean(self) -> bool:
@@ -127,19 +124,9 @@ class AffineFeedbackPolicy:
 
 
 # ---------------------------------------------------------------------------- rollout
-def _step_fn(game, agent_types):
-    if isinstance(game, NonuniformGame):
-        return lambda X, U: game.step(X, U, agent_types=agent_types)
-    return game.step
-
-
-def _types(game, agent_types, N: int):
-    if isinstance(game, NonuniformGame):
-        return game.check_agent_types(agent_types, N)
-    if agent_types is not None:
-        raise ValueError("agent_types is only for a NonuniformGame (section 5); a uniform Game has one type, "
-                         f"got agent_types={agent_types!r}")
-    return None
+def _types(game, agent_types, N: int) -> np.ndarray:
+    """(N,) the agents' types (a uniform game is the one-type game: None or zeros)."""
+    return game.check_agent_types(agent_types, N)
 
 
 def _call(policy, k, X, xbar, N: int, m: int) -> np.ndarray:
@@ -168,7 +155,6 @@ def policy_rollout(game, policy: PolicyFn, X0, *, agent_types=None, detect_mean:
     X0 = game._check_states(X0)
     N = X0.shape[0]
     a = _types(game, agent_types, N)
-    step = _step_fn(game, a)
     K, n, m = game.steps, game.n, game.m
     X = np.empty((K + 1, N, n))
     U = np.empty((K, N, m))
@@ -182,7 +168,7 @@ def policy_rollout(game, policy: PolicyFn, X0, *, agent_types=None, detect_mean:
         U[k] = _call(policy, k, X[k], xbar, N, m)
         if detect_mean and not seen:
             seen = not np.array_equal(probe, U[k])
-        X[k + 1] = step(X[k], U[k])
+        X[k + 1] = game.step(X[k], U[k], agent_types=a)
     return (X, U, seen) if detect_mean else (X, U)
 
 
@@ -291,7 +277,6 @@ def _reacting_costs(game, policy, X0, agents, Ub, agent_types) -> np.ndarray:
     K, n, m = game.steps, game.n, game.m
     N = X0.shape[0]
     a = _types(game, agent_types, N)
-    step = _step_fn(game, a)
     out = np.empty(agents.size)
     X = np.empty((K + 1, N, n))
     U = np.empty((K, N, m))
@@ -300,10 +285,9 @@ def _reacting_costs(game, policy, X0, agents, Ub, agent_types) -> np.ndarray:
         for k in range(K):
             U[k] = _call(policy, k, X[k], X[k].mean(axis=0), N, m)
             U[k, i] = Ub[k, s]
-            X[k + 1] = step(X[k], U[k])
+            X[k + 1] = game.step(X[k], U[k], agent_types=a)
         xbar = X.mean(axis=1)
-        ki = {"agent_types": a[i:i + 1]} if a is not None else {}
-        out[s] = game.cost(X[:, i:i + 1], U[:, i:i + 1], mean=xbar, **ki)[0]
+        out[s] = game.cost(X[:, i:i + 1], U[:, i:i + 1], mean=xbar, agent_types=a[i:i + 1])[0]
     return out
 
 

@@ -82,7 +82,7 @@ def test_nonuniform_adapter_needs_types():
 def test_closed_loop_tracking_equals_start_choice_law_on_path():
     game = preset("paper_binary").game(steps=30)
     X0 = preset("paper_binary").population().sample(20, np.random.default_rng(0))
-    X_ref, U_ref = NoSocialPolicy(game).rollout(game, X0)
+    X_ref, U_ref = NoSocialPolicy(game).rollout(X0)
     _, U = policy_rollout(game, ClosedLoopTracking(NoSocialPolicy(game)), X0)
     np.testing.assert_allclose(U, U_ref, atol=1e-9 * np.abs(U_ref).max())
     X3, _ = policy_rollout(game, policy_of(NoSocialPolicy(game)), X0)
@@ -97,7 +97,7 @@ def test_policy_residual_zero_action_replays_the_population():
     X0 = p.population().sample(5, np.random.default_rng(2))
     base = ClosedLoopTracking(NoSocialPolicy(game))
     env = PolicyResidual(CollectiveChoiceDeviationEnv(5, game=game, population=p.population(),
-                                                      initial_states="fixed", X0=X0, others=PolicyOthers(base)),
+                                                      initial_states="fixed", X0=X0, others=PolicyOthers(base, game)),
                          base, 0.3)
     env.reset(seed=0)
     done, info = False, {}
