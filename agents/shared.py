@@ -108,18 +108,27 @@ class ResidualActions(ScaledActions):
         if not self.rho > 0:
             raise ValueError(f"residual_scale must be > 0, got {residual_scale!r}")
 
+    def controls(self, k: int, X: np.ndarray, A: np.ndarray) -> np.ndarray:
+        """(N, m) physical controls of one population: states X (N, n), learner actions A (N, m)."""
+        B = np.asarray(self.base(k, X, X.mean(axis=0)), dtype=np.float64)
+        b = self.bound
+        return b * np.clip(B / b + self.rho * np.clip(np.asarray(A, dtype=np.float64), -1.0, 1.0), -1.0, 1.0)
+
+    @property
+    def array_form(self) -> dict:
+        """For an array-level adapter: the map (k, X, A) ↦ U of :meth:`controls`."""
+        return {"actions": self.controls}
+
     def step(self, actions):
         base = self.env.unwrapped
+        names = [a for a in base.possible_agents if a in actions]
+        pos = {a: i for i, a in enumerate(base.possible_agents)}
+        rows = [pos[a] for a in names]
         X = np.asarray(base.states, dtype=np.float64)
-        B = np.asarray(self.base(base.core.k, X, X.mean(axis=0)), dtype=np.float64)
-        names = base.possible_agents
-        b = self.bound
-        out = {}
-        for i, a in enumerate(names):  # the dict of the Parallel API (one entry per agent)
-            if a in actions:
-                out[a] = b * np.clip(B[i] / b + self.rho * np.clip(np.asarray(actions[a], dtype=np.float64), -1, 1),
-                                     -1.0, 1.0)
-        return self.env.step(out)
+        A = np.zeros((X.shape[0], base.game.m))
+        A[rows] = np.stack([np.asarray(actions[a], dtype=np.float64) for a in names]) if names else 0.0
+        U = self.controls(base.core.k, X, A)
+        return self.env.step({a: U[i] for a, i in zip(names, rows, strict=True)})
 
 
 class SharedShaping(BaseParallelWrapper):
