@@ -17,7 +17,8 @@ module docstring)
 
     ε_i = J_i(f, f_{−i}) − inf_{u_i} J_i(u_i, f_{−i}).
 
-* f ignores x̄ (detected by probing, or ``observes_mean=False``): the others' trajectories do not
+* f ignores x̄ (detected by probing x̄ along the rollout — a stochastic f is then reported as
+  observing it — or declared with ``observes_mean=False``): the others' trajectories do not
   depend on agent i, so the oracle (:func:`~equilibrium.oracle.best_responses` with
   ``trajectories=``) on the realized joint trajectory is **exact**.
 * f observes x̄: a deviation of i moves x̄ by O(1/N) and the others react. Two values:
