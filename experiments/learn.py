@@ -42,6 +42,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -187,7 +188,8 @@ def _run_rl_fp(cfg, game, pop, N, seed, X0, types) -> dict:
     res = rl_fictitious_play(N, preset=cfg.preset, iterations=cfg.rl_iterations, profile=cfg.profile,
                              timesteps=cfg.timesteps, seed=seed, observation=cfg.observation,
                              x0_seed=EVAL_SEED_OFFSET + seed, steps=cfg.steps)
-    assert np.array_equal(res.X0, X0)
+    if not np.array_equal(res.X0, X0):
+        raise RuntimeError("rl_fictitious_play drew a different X0 than the evaluation population")
     obs_mean = cfg.observation == "mean"
     ev = evaluate_population(game, res.policy, X0, observes_mean=obs_mean)
     ex = expected_policy_exploitability(game, res.policy, pop, N, np.random.default_rng([seed, 1]),
@@ -393,7 +395,7 @@ def main(args: argparse.Namespace) -> int:
     try:
         cfg = _config(args)
     except ValueError as exc:
-        print(f"collective-choice learn: error: {exc}")
+        print(f"collective-choice learn: error: {exc}", file=sys.stderr)
         return 2
     out = Path(cfg.out)
     out.mkdir(parents=True, exist_ok=True)
