@@ -72,6 +72,11 @@ class ScaledActions(BaseParallelWrapper):
                                                                  bound.shape).copy()
         self._space = spaces.Box(-1.0, 1.0, shape=(base.game.m,), dtype=np.float32)
 
+    @property
+    def array_form(self) -> dict:
+        """What an array-level adapter (``agents.vector.SharedSB3VecEnv``) must reproduce: u = b · clip(a)."""
+        return {"bound": self.bound}
+
     def action_space(self, agent):
         self.env.action_space(agent)  # validates the agent name
         return self._space
@@ -147,11 +152,16 @@ class SharedShaping(BaseParallelWrapper):
         self._values = values_policy
         self._phi: np.ndarray | None = None
 
+    @property
+    def array_form(self) -> dict:
+        """What an array-level adapter (``agents.vector.SharedSB3VecEnv``) must reproduce: the potential's values."""
+        return {"values": self._values}
+
     def _potential(self) -> np.ndarray:
+        from .forms import value_potential
+
         base = self.env.unwrapped
-        if base.core.k >= base.game.steps:
-            return np.zeros(base.num_agents_max)
-        return -np.min(self._values.values(base.core.k, base.states), axis=1)
+        return value_potential(self._values, base.core.k, base.states)
 
     def reset(self, seed=None, options=None):
         out = self.env.reset(seed=seed, options=options)
@@ -313,14 +323,33 @@ class SharedTask:
 
 
 def make_shared_vec_env(task: SharedTask, n_envs: int = 1, seed: int | None = None, normalize: bool = True,
-                        gamma: float = 1.0):
-    """SuperSuit vector env of ``n_envs`` copies × N agents, with VecMonitor and VecNormalize."""
-    import supersuit as ss
+                        gamma: float = 1.0, vectorization: str = "native"):
+    """``n_envs`` copies × N agents as N · n_envs SB3 sub-envs, with VecMonitor and VecNormalize.
+
+    ``vectorization="native"`` (default): :class:`agents.vector.SharedSB3VecEnv`, one array step of each
+    copy's vectorized core per call, no per-agent dicts (a task whose env has other wrappers than
+    ``ScaledActions`` and ``SharedShaping`` falls back to SuperSuit); ``"supersuit"``: the standard PettingZoo route
+    (SuperSuit's ``pettingzoo_env_to_vec_env_v1`` + ``concat_vec_envs_v1``). Both play the same episodes,
+    seed for seed (copy c reset with seed + c), with the same observations, rewards and dones.
+    """
     from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
-    venv = ss.pettingzoo_env_to_vec_env_v1(task.make_env())
-    venv = ss.concat_vec_envs_v1(venv, int(n_envs), num_cpus=0, base_class="stable_baselines3")
-    venv = SeedableSB3VecEnv(venv.venv)
+    if vectorization not in ("native", "supersuit"):
+        raise ValueError(f"vectorization must be 'native' or 'supersuit', got {vectorization!r}")
+    venv = None
+    if vectorization == "native":
+        from .vector import NotVectorizedError, SharedSB3VecEnv
+
+        try:
+            venv = SharedSB3VecEnv(task, int(n_envs))
+        except NotVectorizedError:  # a wrapper the adapter does not reproduce: the SuperSuit route
+            venv = None
+    if venv is None:
+        import supersuit as ss
+
+        venv = ss.pettingzoo_env_to_vec_env_v1(task.make_env())
+        venv = ss.concat_vec_envs_v1(venv, int(n_envs), num_cpus=0, base_class="stable_baselines3")
+        venv = SeedableSB3VecEnv(venv.venv)
     venv = VecMonitor(venv)
     if seed is not None:
         venv.seed(seed)

@@ -31,7 +31,22 @@ def test_a_foreign_equilibrium_is_named_by_the_other_packages(tmp_path):
     (tmp_path / "equilibrium" / "__init__.py").write_text("")
     code = f"import sys; sys.path[:0] = [{str(tmp_path)!r}, {str(ROOT)!r}]; import agents"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=tmp_path)
-    assert out.returncode != 0 and "'equilibrium' is not this project's" in out.stderr, out.stderr
+    assert out.returncode != 0, out.stderr
+    assert ("'equilibrium' is not this project's" in out.stderr
+            or "the top-level package 'equilibrium' resolves to" in out.stderr), out.stderr
+
+
+def test_an_internal_import_error_is_not_blamed_on_another_distribution(tmp_path):
+    """A broken module inside the project surfaces as itself, not as 'another distribution's package'."""
+    import shutil
+
+    for name in ("envs", "equilibrium", "agents", "experiments"):
+        shutil.copytree(ROOT / name, tmp_path / name, ignore=shutil.ignore_patterns("__pycache__"))
+    (tmp_path / "equilibrium" / "oracle" / "episodes.py").write_text("from .nowhere import x\n")
+    code = f"import sys; sys.path.insert(0, {str(tmp_path)!r}); import agents"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=tmp_path)
+    assert out.returncode != 0 and "nowhere" in out.stderr, out.stderr
+    assert "is not this project's" not in out.stderr, out.stderr
 
 
 def test_this_checkout_imports():

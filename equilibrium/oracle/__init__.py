@@ -81,6 +81,7 @@ Scope and exactness
   of the closed form.
 """
 
+from .episodes import deviator_best_responses
 from .gains import DeviationGains, deviation_gains
 from .interim import interim_exploitability
 from .monte_carlo import InterimEstimate, interim_monte_carlo
@@ -105,6 +106,7 @@ __all__ = [
     "PolicyExploitability",
     "best_responses",
     "deviation_gains",
+    "deviator_best_responses",
     "expected_policy_exploitability",
     "exploitability",
     "interim_exploitability",

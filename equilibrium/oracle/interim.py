@@ -102,7 +102,7 @@ def interim_exploitability(game, eq, x0, n_agents: int, *, agent_types=None, pop
     Xe, Ue = eq.rollout(x0, agent_types=a)
     # E[J_i(eq plan)] = tracking cost of m with weight q' (completed square) + variance term
     if typed:
-        V, reg, jT, Xb, Ub = _sweep_types(game, gains, Xe, Ue, a, lambda Xs: (lambda k: mpath[k]),
+        V, reg, jT, Xb, Ub = _sweep_types(game, gains, Xe, Ue, a, lambda Xs, sel: (lambda k: mpath[k]),
                                           return_trajectories)
     else:
         V, reg, jT, hist = _sweep(game, gains, Xe, Ue, lambda k: mpath[k], return_trajectories)

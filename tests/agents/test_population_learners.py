@@ -119,3 +119,17 @@ def test_rl_fictitious_play_plumbing():
     assert again.mean_eps == pytest.approx(c["mean_eps"][-1], rel=1e-12)
     m = rl_fictitious_play(4, iterations=1, profile="test", timesteps=128, steps=12, observation="mean")
     assert not m.exact and np.all(np.isfinite(m.curve["mean_eps_lower"]))
+
+
+def test_residual_task_native_route_equals_supersuit():
+    """ResidualActions declares its array form: the native N·E adapter plays the SuperSuit episodes."""
+    from agents.shared import make_shared_vec_env
+    from agents.vector import SharedSB3VecEnv
+    from tests.agents.test_vector import assert_same_route
+
+    task = SharedTask(n_agents=3, steps=6, residual="mfg")
+    native = make_shared_vec_env(task, 2, seed=3, normalize=False)
+    assert isinstance(native.venv, SharedSB3VecEnv)
+    ss = make_shared_vec_env(task, 2, seed=3, normalize=False, vectorization="supersuit")
+    native.action_space.seed(0)
+    assert_same_route(native, ss, 18, rtol=1e-9)
