@@ -32,8 +32,10 @@ def test_a_foreign_equilibrium_is_named_by_the_other_packages(tmp_path):
     code = f"import sys; sys.path[:0] = [{str(tmp_path)!r}, {str(ROOT)!r}]; import agents"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=tmp_path)
     assert out.returncode != 0, out.stderr
+    # the foreign package is named, either by the check in equilibrium/_packages.py (when an editable install
+    # still finds this project's check module) or by the packages' own import guard
     assert ("'equilibrium' is not this project's" in out.stderr
-            or "the top-level package 'equilibrium' resolves to" in out.stderr), out.stderr
+            or ("collective-choice: the top-level package '" in out.stderr and "resolves to" in out.stderr)), out.stderr
 
 
 def test_an_internal_import_error_is_not_blamed_on_another_distribution(tmp_path):
