@@ -86,20 +86,35 @@ from .episodes import deviator_best_responses
 from .gains import DeviationGains, deviation_gains
 from .interim import interim_exploitability
 from .monte_carlo import InterimEstimate, interim_monte_carlo
-from .realized import best_responses, exploitability
+from .policy import (
+    AffineFeedbackPolicy,
+    ExpectedPolicyExploitability,
+    PolicyExploitability,
+    expected_policy_exploitability,
+    exploitability,
+    policy_best_responses,
+    policy_rollout,
+)
+from .realized import best_responses
 from .sweep import ExploitabilityResult
 
 __all__ = [
+    "AffineFeedbackPolicy",
     "CeilingResult",
     "DeviationGains",
+    "ExpectedPolicyExploitability",
     "ExploitabilityResult",
     "InterimEstimate",
+    "PolicyExploitability",
     "best_responses",
     "deviation_gains",
     "deviator_best_responses",
     "deviator_ceiling",
+    "expected_policy_exploitability",
     "exploitability",
     "interim_exploitability",
     "interim_monte_carlo",
     "one_step_ceiling",
+    "policy_best_responses",
+    "policy_rollout",
 ]
