@@ -10,24 +10,103 @@ import numbers
 
 import numpy as np
 
+MAX_MAGNITUDE = 1e100
+"""Largest magnitude accepted for a state, a control or a path entry (docs/numerics.md): the costs
+square these values and weight them, so larger entries overflow float64 (≈ 1.8e308) to inf."""
 
-def as_float_array(value, name: str, ndim: int | None = None) -> np.ndarray:
-    """Return ``value`` as a finite float64 array, checking its number of dimensions."""
+
+def as_float_array(value, name: str, ndim: int | None = None, *, bounded: bool = False) -> np.ndarray:
+    """Return ``value`` as a finite float64 array, checking its number of dimensions.
+
+    ``bounded``: also require every entry to have magnitude at most :data:`MAX_MAGNITUDE` (states,
+    controls and paths, whose squares enter the costs).
+    """
     arr = _to_float(value, name)
     if ndim is not None and arr.ndim != ndim:
         raise ValueError(f"{name} must be {ndim}-dimensional, got shape {arr.shape}")
     if not np.all(np.isfinite(arr)):
         raise ValueError(f"{name} must be finite (no NaN or inf), got {_show(arr)}")
+    if bounded:
+        check_magnitude(arr, name)
     arr.setflags(write=False)
     return arr
 
 
+def check_magnitude(arr: np.ndarray, name: str) -> None:
+    """ValueError naming ``name`` if an entry of the finite array exceeds :data:`MAX_MAGNITUDE`."""
+    big = float(np.max(np.abs(arr), initial=0.0))
+    if big > MAX_MAGNITUDE:
+        raise ValueError(f"{name} must have entries of magnitude <= {MAX_MAGNITUDE:g} (their squared costs "
+                         f"would overflow float64), got an entry of magnitude {big:.3g}")
+
+
 def _to_float(value, name: str) -> np.ndarray:
-    """``value`` as a new float64 array; a TypeError naming ``name`` if it is not numeric/rectangular."""
+    """``value`` as a new float64 array; a TypeError naming ``name`` if it is not an array of real
+    numbers (complex, strings, None, ragged nesting), never a silent cast."""
     try:
-        return np.array(value, dtype=np.float64)
+        arr = np.asarray(value)
     except (TypeError, ValueError) as exc:
         raise TypeError(f"{name} must be an array of real numbers, got {type(value).__name__}") from exc
+    if arr.dtype.kind not in "biuf":
+        what = "complex" if arr.dtype.kind == "c" else f"dtype {arr.dtype}"
+        raise TypeError(f"{name} must be an array of real numbers, got {type(value).__name__} ({what})")
+    return np.array(arr, dtype=np.float64)
+
+
+def as_states(value, name: str, n: int) -> np.ndarray:
+    """(N, n) finite states of magnitude at most :data:`MAX_MAGNITUDE`."""
+    X = as_float_array(value, name, ndim=2, bounded=True)
+    if X.shape[1] != n:
+        raise ValueError(f"{name} must have shape (N, {n}), got {X.shape}")
+    return X
+
+
+def as_size(value, name: str = "size") -> int:
+    """A number of draws or agents: an integer >= 0 (2.7 is refused, never truncated)."""
+    return as_scalar(value, name, low=0, integer=True)
+
+
+def as_index(value, name: str, size: int) -> int:
+    """One integer index in [0, size) (a negative index is refused, never wrapped around)."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
+        raise TypeError(f"{name} must be an integer in [0, {size}), got {value!r} ({type(value).__name__})")
+    if not 0 <= value < size:
+        raise ValueError(f"{name} must be an integer in [0, {size}), got {value!r}")
+    return int(value)
+
+
+def as_choice(value, N: int, l: int, name: str = "choice") -> np.ndarray:
+    """(N,) target indices in [0, l); a single index applies to every agent."""
+    arr = np.asarray(value)
+    if arr.dtype.kind not in "iu":
+        raise TypeError(f"{name} must hold integer target indices in [0, {l}), got dtype {arr.dtype}")
+    if arr.ndim == 0:
+        arr = np.full(N, arr, dtype=np.int64)
+    if arr.shape != (N,):
+        raise ValueError(f"{name} must have shape ({N},) (one target index per agent) or be one index, "
+                         f"got shape {arr.shape}")
+    if arr.size and (arr.min() < 0 or arr.max() >= l):
+        raise ValueError(f"{name} must hold target indices in [0, {l}), got values in [{arr.min()}, {arr.max()}]")
+    return arr.astype(np.int64, copy=False)
+
+
+def as_split(value, l: int, name: str = "split", tol: float = 1e-9) -> np.ndarray:
+    """(l,) a point of the simplex: non-negative fractions summing to 1 (within ``tol``)."""
+    lam = as_float_array(value, name, ndim=1)
+    if lam.shape != (l,):
+        raise ValueError(f"{name} must have shape ({l},), got {lam.shape}")
+    if np.any(lam < -tol) or abs(float(lam.sum()) - 1.0) > tol:
+        raise ValueError(f"{name} must be non-negative and sum to 1 (a point of the simplex), got {_show(lam)}")
+    return lam
+
+
+def check_distinct_rows(points: np.ndarray, name: str) -> None:
+    """ValueError if two rows of ``points`` coincide (duplicate targets make the basins overlap)."""
+    uniq = np.unique(points, axis=0)
+    if uniq.shape[0] != points.shape[0]:
+        _, inv, counts = np.unique(points, axis=0, return_inverse=True, return_counts=True)
+        dup = np.flatnonzero(counts[inv.ravel()] > 1)
+        raise ValueError(f"{name} must be distinct points, got equal rows {dup.tolist()}: {_show(points[dup[0]])}")
 
 
 def as_matrix(value, name: str, shape: tuple[int | None, int | None] = (None, None)) -> np.ndarray:
@@ -40,8 +119,9 @@ def as_matrix(value, name: str, shape: tuple[int | None, int | None] = (None, No
     return arr
 
 
-def as_vector(value, name: str, size: int | None = None) -> np.ndarray:
-    arr = as_float_array(np.atleast_1d(value) if np.ndim(value) == 0 else value, name, ndim=1)
+def as_vector(value, name: str, size: int | None = None, *, bounded: bool = False) -> np.ndarray:
+    arr = _to_float(value, name)
+    arr = as_float_array(np.atleast_1d(arr) if arr.ndim == 0 else arr, name, ndim=1, bounded=bounded)
     if size is not None and arr.shape[0] != size:
         raise ValueError(f"{name} must have shape ({size},), got {arr.shape}")
     return arr
@@ -53,11 +133,11 @@ def as_scalar(value, name: str, *, low: float | None = None, high: float | None 
     if isinstance(value, bool) or not isinstance(value, numbers.Real):
         kind = "an integer" if integer else "a real number"
         raise TypeError(f"{name} must be {kind}, got {value!r} ({type(value).__name__})")
-    if integer and int(value) != value:
-        raise ValueError(f"{name} must be an integer, got {value!r}")
     v = float(value)
     if not np.isfinite(v):
         raise ValueError(f"{name} must be finite, got {value!r}")
+    if integer and int(value) != value:
+        raise ValueError(f"{name} must be an integer, got {value!r}")
     if low is not None and (v <= low if low_open else v < low):
         op = ">" if low_open else ">="
         raise ValueError(f"{name} must be {op} {low:g}, got {value!r}")
@@ -102,6 +182,7 @@ def as_system(A, B, targets) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     targets = as_float_array(targets, "targets", ndim=2)
     if targets.shape[0] < 1 or targets.shape[1] != n:
         raise ValueError(f"targets must have shape (l, {n}) with l >= 1, got {targets.shape}")
+    check_distinct_rows(targets, "targets")
     return A, B, targets
 
 

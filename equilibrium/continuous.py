@@ -47,7 +47,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 from scipy.interpolate import CubicSpline
 
-from ._validation import as_matrix, as_scalar, as_system, as_vector
+from ._validation import as_matrix, as_scalar, as_split, as_system, as_vector
 
 __all__ = [
     "ContinuousBasinCoefficients",
@@ -331,11 +331,7 @@ class ContinuousGame:
 
     def p_lambda(self, split) -> np.ndarray:
         """p_λ = Σ_j λ_j p_j for a split λ (l,) of non-negative fractions summing to 1."""
-        l = self.targets.shape[0]
-        lam = as_vector(split, "split", l)
-        if np.any(lam < 0) or abs(lam.sum() - 1.0) > 1e-9:
-            raise ValueError(f"split must be non-negative fractions summing to 1, got {lam}")
-        return lam @ self.targets
+        return as_split(split, self.targets.shape[0]) @ self.targets
 
     def mean_path(self, xbar0, split, t) -> np.ndarray:
         """y_λ(t) = R_1(t) x̄_0 + R_2(t) p_λ (eq:fixpoint): (n,) or (K, n).

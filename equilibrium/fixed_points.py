@@ -33,6 +33,9 @@ from ._validation import as_scalar
 from .populations import Empirical, Gaussian, GaussianMixture
 from .result import Equilibria, Equilibrium
 
+MAX_STEPS = 100_000
+"""Default largest number of steps :func:`fixed_points` accepts (see its ``max_steps``)."""
+
 
 class NoFixedPointError(RuntimeError):
     """The split map has no fixed point (or the search found none)."""
@@ -40,7 +43,7 @@ class NoFixedPointError(RuntimeError):
 
 def fixed_points(game, population, *, tol: float = 1e-10, grid: int = 2049,
                  starts: int | None = None, fine: int | None = None, max_lattice: int = 20_000_000,
-                 allow_empty: bool = False) -> Equilibria:
+                 max_steps: int = MAX_STEPS, allow_empty: bool = False) -> Equilibria:
     """Every fixed point of the split map of ``game`` for ``population``.
 
     Args:
@@ -53,6 +56,9 @@ def fixed_points(game, population, *, tol: float = 1e-10, grid: int = 2049,
         fine: resolution of the fine simplex lattice scanned for extra starts (l ≥ 3; default 40
             for l = 3, 16 for l = 4, 8 beyond: the lattice has C(fine + l − 1, l − 1) points).
         max_lattice: refuse an Empirical lattice search with more points than this.
+        max_steps: refuse a game with more steps than this (the Riccati recursions loop over the K
+            steps in Python: about 0.1 to 0.25 ms per step on one core, so K = 10^7 would run for
+            20 to 40 minutes without feedback); raise it to run anyway.
         allow_empty: return an empty list instead of raising when no fixed point exists.
 
     Returns:
@@ -63,6 +69,11 @@ def fixed_points(game, population, *, tol: float = 1e-10, grid: int = 2049,
     if fine is None:
         fine = {3: 40, 4: 16}.get(game.l, 8)
     tol = as_scalar(tol, "tol", low=0.0, low_open=True)
+    max_steps = as_scalar(max_steps, "max_steps", low=1, integer=True)
+    if game.steps > max_steps:
+        raise ValueError(f"game has steps = {game.steps}, more than max_steps = {max_steps}: the Riccati recursions "
+                         "loop over the steps in Python (about 0.1-0.25 ms per step), so this would run for "
+                         f"about {game.steps * 2e-4 / 60:.0f} minutes; use fewer steps or pass max_steps={game.steps}")
     grid = as_scalar(grid, "grid", low=3, integer=True)
     starts = as_scalar(starts, "starts", low=1, integer=True)
     fine = as_scalar(fine, "fine", low=2, integer=True)

@@ -20,7 +20,7 @@ from functools import cached_property
 import numpy as np
 from scipy.linalg import expm
 
-from ._validation import as_float_array, as_scalar, as_system
+from ._validation import as_float_array, as_scalar, as_split, as_states, as_system
 from .basins import BasinCoefficients, basin_coefficients
 from .riccati import (
     MeanPathMap,
@@ -171,7 +171,7 @@ class Game(TimeGrid):
 
     def track(self, path) -> TrackingSolution:
         """β_k^j, δ_k^j and feedforwards for tracking ``path`` (K+1, n) (Lemma lemma: tracking)."""
-        path = as_float_array(path, "path", ndim=2)
+        path = as_float_array(path, "path", ndim=2, bounded=True)
         if path.shape != (self.steps + 1, self.n):
             raise ValueError(f"path must have shape ({self.steps + 1}, {self.n}), got {path.shape}")
         return track(self.gains, path, self.targets, self.q * self.dt, self.M)
@@ -198,7 +198,7 @@ class Game(TimeGrid):
         dev = X[:-1] - xbar[:-1, None, :]
         social = 0.5 * self.q * self.dt * np.einsum("kni,kni->n", dev, dev)
         control = 0.5 * self.r * self.dt * np.einsum("kni,kni->n", U, U)
-        terminal = 0.5 * self.M * self.terminal_distance2(X[-1]).min(axis=1)
+        terminal = 0.5 * self.M * self._distance2(X[-1]).min(axis=1)
         return {"social": social, "control": control, "terminal": terminal}
 
     def cost(self, X, U, mean=None) -> np.ndarray:
@@ -208,12 +208,23 @@ class Game(TimeGrid):
 
     def terminal_distance2(self, XK) -> np.ndarray:
         """(N, l) |x_i − p_j|² for final states XK (N, n)."""
-        XK = np.asarray(XK, dtype=float)
+        XK = as_states(XK, "XK", self.n)
+        return self._distance2(XK)
+
+    def _distance2(self, XK: np.ndarray) -> np.ndarray:
         return (np.einsum("ni,ni->n", XK, XK)[:, None] - 2.0 * XK @ self.targets.T
                 + np.einsum("ji,ji->j", self.targets, self.targets)[None, :]).clip(min=0.0)
 
     def step(self, X, U) -> np.ndarray:
         """One step of the dynamics for the whole population: X (N, n), U (N, m) → (N, n)."""
+        X = as_states(X, "X", self.n)
+        U = as_float_array(U, "U", ndim=2, bounded=True)
+        if U.shape != (X.shape[0], self.m):
+            raise ValueError(f"U must have shape ({X.shape[0]}, {self.m}) (one control per row of X), got {U.shape}")
+        return self._step(X, U)
+
+    def _step(self, X: np.ndarray, U: np.ndarray) -> np.ndarray:
+        """:meth:`step` without the argument checks (internal loops over k)."""
         return X @ self.Ad.T + U @ self.Bd.T
 
     # ------------------------------------------------------------------ equilibria
@@ -228,26 +239,20 @@ class Game(TimeGrid):
 
     # ------------------------------------------------------------------ validation helpers
     def _check_split(self, split) -> np.ndarray:
-        split = as_float_array(split, "split", ndim=1)
-        if split.shape != (self.l,):
-            raise ValueError(f"split must have shape ({self.l},), got {split.shape}")
-        return split
+        return as_split(split, self.l)
 
     def _check_state(self, x, name: str) -> np.ndarray:
-        x = as_float_array(x, name, ndim=1)
+        x = as_float_array(x, name, ndim=1, bounded=True)
         if x.shape != (self.n,):
             raise ValueError(f"{name} must have shape ({self.n},), got {x.shape}")
         return x
 
     def _check_states(self, X0, name: str = "X0") -> np.ndarray:
-        X0 = as_float_array(X0, name, ndim=2)
-        if X0.shape[1] != self.n:
-            raise ValueError(f"{name} must have shape (N, {self.n}), got {X0.shape}")
-        return X0
+        return as_states(X0, name, self.n)
 
     def _check_trajectory(self, X, U) -> tuple[np.ndarray, np.ndarray]:
-        X = as_float_array(X, "X", ndim=3)
-        U = as_float_array(U, "U", ndim=3)
+        X = as_float_array(X, "X", ndim=3, bounded=True)
+        U = as_float_array(U, "U", ndim=3, bounded=True)
         K = self.steps
         if X.shape[0] != K + 1 or X.shape[2] != self.n:
             raise ValueError(f"X must have shape ({K + 1}, N, {self.n}), got {X.shape}")

@@ -50,7 +50,17 @@ from functools import cache, cached_property
 
 import numpy as np
 
-from ._validation import as_float_array, as_matrix, as_scalar, as_vector
+from ._validation import (
+    _to_float,
+    as_choice,
+    as_float_array,
+    as_index,
+    as_matrix,
+    as_scalar,
+    as_states,
+    as_vector,
+    check_distinct_rows,
+)
 from .game import TimeGrid, warn_if_uncontrollable, zoh
 from .populations import Empirical, Gaussian, GaussianMixture
 from .result import Equilibrium
@@ -127,7 +137,7 @@ class AgentType:
         if A.shape[0] != A.shape[1]:
             raise ValueError(f"A must be square (n, n), got shape {A.shape}")
         n = A.shape[0]
-        B = np.asarray(self.B, dtype=float)
+        B = _to_float(self.B, "B")
         if B.ndim == 1 and B.shape[0] == n:
             B = B[:, None]
         B = as_matrix(B, "B", (n, None))
@@ -361,12 +371,13 @@ class NonuniformGame(TimeGrid):
             if t.B.shape != (n, m):
                 raise ValueError(f"types[{i}].B must have shape ({n}, {m}) like types[0].B (all types share n "
                                  f"and the control dimension m), got {t.B.shape}")
-        targets = np.asarray(self.targets, dtype=float)
+        targets = _to_float(self.targets, "targets")
         if targets.ndim == 1 and n == 1:
             targets = targets[:, None]
         targets = as_float_array(targets, "targets", ndim=2)
         if targets.shape[0] < 1 or targets.shape[1] != n:
             raise ValueError(f"targets must have shape (l, {n}) with l >= 1, got {targets.shape}")
+        check_distinct_rows(targets, "targets")
         l = targets.shape[0]
         Ms = []
         for i, t in enumerate(types):
@@ -596,29 +607,31 @@ class NonuniformGame(TimeGrid):
         return a
 
     def _check_states(self, X0, name: str = "X0") -> np.ndarray:
-        X0 = as_float_array(X0, name, ndim=2)
-        if X0.shape[1] != self.n:
-            raise ValueError(f"{name} must have shape (N, {self.n}), got {X0.shape}")
-        return X0
+        return as_states(X0, name, self.n)
 
     def step(self, X, U, agent_types=None) -> np.ndarray:
         """x_{k+1} = Ad_θ x + Bd_θ u for the whole population: X (N, n), U (N, m) → (N, n)."""
-        X = np.asarray(X, dtype=float)
-        U = np.asarray(U, dtype=float)
+        X = as_states(X, "X", self.n)
+        U = as_float_array(U, "U", ndim=2, bounded=True)
+        if U.shape != (X.shape[0], self.m):
+            raise ValueError(f"U must have shape ({X.shape[0]}, {self.m}) (one control per row of X), got {U.shape}")
         a = self.check_agent_types(agent_types, X.shape[0])
         return np.einsum("nij,nj->ni", self.Ad[a], X) + np.einsum("nij,nj->ni", self.Bd[a], U)
 
     def terminal_distance2(self, XK) -> np.ndarray:
         """(N, l) |x_i − p_j|²."""
-        XK = np.asarray(XK, dtype=float)
+        XK = as_states(XK, "XK", self.n)
+        return self._distance2(XK)
+
+    def _distance2(self, XK: np.ndarray) -> np.ndarray:
         return (np.einsum("ni,ni->n", XK, XK)[:, None] - 2.0 * XK @ self.targets.T
                 + np.einsum("ji,ji->j", self.targets, self.targets)[None, :]).clip(min=0.0)
 
     def cost_parts(self, X, U, mean=None, agent_types=None) -> dict[str, np.ndarray]:
         """Per-agent parts of J_i (eq:sysininitial, discrete): ``social``, ``control`` and
         ``terminal`` = min_j M_{θ_i j}/2 |x_{i,K} − p_j|²; X (K+1, N, n), U (K, N, m)."""
-        X = as_float_array(X, "X", ndim=3)
-        U = as_float_array(U, "U", ndim=3)
+        X = as_float_array(X, "X", ndim=3, bounded=True)
+        U = as_float_array(U, "U", ndim=3, bounded=True)
         K = self.steps
         if X.shape[0] != K + 1 or X.shape[2] != self.n:
             raise ValueError(f"X must have shape ({K + 1}, N, {self.n}), got {X.shape}")
@@ -631,7 +644,7 @@ class NonuniformGame(TimeGrid):
         dev = X[:-1] - xbar[:-1, None, :]
         social = 0.5 * self.q * self.dt * np.einsum("kni,kni->n", dev, dev)
         control = 0.5 * self.r * self.dt * np.einsum("kni,kni->n", U, U)
-        terminal = 0.5 * (self.M[a] * self.terminal_distance2(X[-1])).min(axis=1)
+        terminal = 0.5 * (self.M[a] * self._distance2(X[-1])).min(axis=1)
         return {"social": social, "control": control, "terminal": terminal}
 
     def cost(self, X, U, mean=None, agent_types=None) -> np.ndarray:
@@ -812,9 +825,10 @@ class NonuniformEquilibrium(Equilibrium):
 
     def control(self, k: int, X, choice, agent_types=None) -> np.ndarray:
         """(N, m) equilibrium control u = −K_{j,k}^θ x − f_{j,k}^θ (eq:ctrinit) with θ = agent_types, j = choice."""
-        X = np.asarray(X, dtype=float)
+        k = as_index(k, "k", self.game.steps)
+        X = as_states(X, "X", self.game.n)
         a = self._types(agent_types, X.shape[0])
-        ch = np.asarray(choice)
+        ch = as_choice(choice, X.shape[0], self.game.l)
         tr = self.tracking
         return -np.einsum("nij,nj->ni", tr.gain[a, k, ch], X) - tr.feedforward[a, k, ch]
 
@@ -827,8 +841,8 @@ class NonuniformEquilibrium(Equilibrium):
         game = self.game
         X0 = game._check_states(X0)
         a = self._types(agent_types, X0.shape[0])
-        ch = self.choice(X0, a) if choice is None else np.asarray(choice)
         K, N = game.steps, X0.shape[0]
+        ch = self.choice(X0, a) if choice is None else as_choice(choice, N, game.l)
         tr = self.tracking
         Ad, Bd = game.Ad[a], game.Bd[a]
         X = np.empty((K + 1, N, game.n))

@@ -17,7 +17,7 @@ from functools import cached_property
 
 import numpy as np
 
-from ._validation import as_float_array, as_psd, as_vector
+from ._validation import _to_float, as_float_array, as_psd, as_size, as_vector
 from .basins import BasinCoefficients
 from .gaussian_polytope import StandardPolytope
 
@@ -29,7 +29,7 @@ class Empirical:
     X0: np.ndarray
 
     def __post_init__(self):
-        X0 = as_float_array(self.X0, "X0", ndim=2)
+        X0 = as_float_array(self.X0, "X0", ndim=2, bounded=True)
         if X0.shape[0] < 1:
             raise ValueError(f"X0 must hold at least one agent, got shape {X0.shape}")
         object.__setattr__(self, "X0", X0)
@@ -73,9 +73,10 @@ class Gaussian:
     cov: np.ndarray
 
     def __post_init__(self):
-        mean = as_vector(self.mean, "mean")
+        mean = as_vector(self.mean, "mean", bounded=True)
         object.__setattr__(self, "mean", mean)
-        cov = np.asarray(self.cov, dtype=float) if np.ndim(self.cov) else self.cov * np.eye(mean.size)
+        cov = _to_float(self.cov, "cov")
+        cov = cov if cov.ndim else cov * np.eye(mean.size)
         object.__setattr__(self, "cov", as_psd(cov, "cov", mean.size))
 
     @property
@@ -96,7 +97,8 @@ class Gaussian:
         """(size, n) i.i.d. draws, using only the generator passed in."""
         if not isinstance(rng, np.random.Generator):
             raise TypeError(f"rng must be a numpy.random.Generator, got {type(rng).__name__}")
-        z = rng.standard_normal((int(size), self.factor.shape[1]))
+        size = as_size(size)
+        z = rng.standard_normal((size, self.factor.shape[1]))
         return self.mean + z @ self.factor.T
 
     def _cells(self, basins: BasinCoefficients) -> list[tuple[np.ndarray, StandardPolytope]]:
@@ -167,10 +169,10 @@ class GaussianMixture:
         w = as_vector(self.weights, "weights")
         if np.any(w < 0) or not np.isclose(w.sum(), 1.0, atol=1e-12):
             raise ValueError(f"weights must be non-negative and sum to 1, got {w}")
-        means = as_float_array(self.means, "means", ndim=2)
+        means = as_float_array(self.means, "means", ndim=2, bounded=True)
         if means.shape[0] != w.size:
             raise ValueError(f"means must have shape ({w.size}, n), got {means.shape}")
-        covs = np.asarray(self.covs, dtype=float)
+        covs = _to_float(self.covs, "covs")
         if covs.shape != (w.size, means.shape[1], means.shape[1]):
             raise ValueError(f"covs must have shape {(w.size, means.shape[1], means.shape[1])}, "
                              f"got {covs.shape}")
@@ -200,9 +202,10 @@ class GaussianMixture:
     def sample(self, size: int, rng: np.random.Generator) -> np.ndarray:
         if not isinstance(rng, np.random.Generator):
             raise TypeError(f"rng must be a numpy.random.Generator, got {type(rng).__name__}")
-        comp = rng.choice(self.weights.size, size=int(size), p=self.weights)
-        z = rng.standard_normal((int(size), self.n))
-        out = np.empty((int(size), self.n))
+        size = as_size(size)
+        comp = rng.choice(self.weights.size, size=size, p=self.weights)
+        z = rng.standard_normal((size, self.n))
+        out = np.empty((size, self.n))
         for c, g in enumerate(self.components):  # loop over components, not agents
             sel = comp == c
             out[sel] = g.mean + z[sel, : g.factor.shape[1]] @ g.factor.T

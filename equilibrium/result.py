@@ -12,6 +12,7 @@ from functools import cached_property
 
 import numpy as np
 
+from ._validation import as_choice, as_index, as_states
 from .riccati import TrackingSolution
 
 
@@ -69,6 +70,12 @@ class Equilibrium:
 
     def control(self, k: int, X, choice) -> np.ndarray:
         """(N, m) equilibrium control at step k: u = −K_k x − k_k^{choice} (eq:ctr)."""
+        game = self.game
+        k = as_index(k, "k", game.steps)
+        X = as_states(X, "X", game.n)
+        return self._control(k, X, as_choice(choice, X.shape[0], game.l))
+
+    def _control(self, k: int, X: np.ndarray, choice: np.ndarray) -> np.ndarray:
         return -X @ self.game.gains.K[k].T - self.tracking.feedforward[k, choice]
 
     def rollout(self, X0, choice=None) -> tuple[np.ndarray, np.ndarray]:
@@ -79,14 +86,14 @@ class Equilibrium:
         """
         game = self.game
         X0 = game._check_states(X0)
-        ch = self.choice(X0) if choice is None else np.asarray(choice)
         K, N = game.steps, X0.shape[0]
+        ch = self.choice(X0) if choice is None else as_choice(choice, N, game.l)
         X = np.empty((K + 1, N, game.n))
         U = np.empty((K, N, game.m))
         X[0] = X0
         for k in range(K):
-            U[k] = self.control(k, X[k], ch)
-            X[k + 1] = game.step(X[k], U[k])
+            U[k] = self._control(k, X[k], ch)
+            X[k + 1] = game._step(X[k], U[k])
         return X, U
 
     def __repr__(self) -> str:
