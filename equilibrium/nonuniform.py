@@ -41,72 +41,21 @@ fixed points (:mod:`equilibrium.nonuniform_solver`) are the equilibria.
 
 from __future__ import annotations
 
-import contextlib
-import ctypes
-import glob
-import os
 from dataclasses import dataclass
-from functools import cache, cached_property
+from functools import cached_property
 
 import numpy as np
 
-from ._validation import (
-    _to_float,
-    as_choice,
-    as_float_array,
-    as_index,
-    as_matrix,
-    as_scalar,
-    as_states,
-    as_vector,
-    check_distinct_rows,
-)
-from .game import TimeGrid, warn_if_uncontrollable, zoh
+from ._blas import single_threaded_blas
+from ._validation import _to_float, as_float_array, as_matrix, as_scalar, as_vector, check_distinct_rows
+from .game import warn_if_uncontrollable, zoh
+from .nonuniform_result import BasinStatistics, NonuniformEquilibrium, NonuniformTracking, PathCoefficients
 from .populations import Empirical, Gaussian, GaussianMixture
-from .result import Equilibrium
+from .protocol import GameProtocol, TypeArrays
 from .riccati import RiccatiGains, riccati_gains, track
 
 __all__ = ["AgentType", "AssumptionBounds", "BasinStatistics", "NonuniformEquilibrium", "NonuniformGame",
            "NonuniformTracking"]
-
-
-# ---------------------------------------------------------------------------------------------
-# BLAS threads
-# ---------------------------------------------------------------------------------------------
-@cache
-def _openblas_thread_setters() -> tuple:
-    """``openblas_set_num_threads_local`` of the OpenBLAS builds bundled with numpy and scipy."""
-    import numpy as _np
-    import scipy as _sp
-
-    out = []
-    for pkg, sub in ((_np, "numpy.libs"), (_sp, "scipy.libs")):
-        for path in glob.glob(os.path.join(os.path.dirname(pkg.__file__), os.pardir, sub, "*openblas*.so*")):
-            try:
-                fn = ctypes.CDLL(path).openblas_set_num_threads_local
-            except (OSError, AttributeError):
-                continue
-            fn.argtypes, fn.restype = [ctypes.c_int], ctypes.c_int
-            out.append(fn)
-    return tuple(out)
-
-
-@contextlib.contextmanager
-def single_threaded_blas():
-    """Run the block with one OpenBLAS thread in the calling thread (best effort, thread-local).
-
-    The solver's dense linear algebra is small ((K+1)n ≈ 200): multithreaded OpenBLAS gains nothing
-    there and, on a loaded machine, its spinning threads make a 200×200 solve hundreds of times
-    slower. Uses OpenBLAS's thread-local ``openblas_set_num_threads_local`` (restored on exit); a
-    no-op when it is not available.
-    """
-    setters = _openblas_thread_setters()
-    prev = [fn(1) for fn in setters]
-    try:
-        yield
-    finally:
-        for fn, p in zip(setters, prev, strict=True):
-            fn(p)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -216,66 +165,6 @@ class _TypeData:
 
 
 @dataclass(frozen=True, eq=False)
-class PathCoefficients:
-    """Cost-to-go coefficients and optimal-state offsets of every type for one tracked path.
-
-    Attributes:
-        beta: (types, l, n) β_{j,0}^θ(x̂).  delta: (types, l) δ_{j,0}^θ(x̂).
-        offsets: (types, l, K+1, n) o_j^θ(t; x̂).
-        Ox: per type, per group: Omap x̂ ((K+1) n,) (internal, for the Jacobian).
-    """
-
-    beta: np.ndarray
-    delta: np.ndarray
-    offsets: np.ndarray
-
-
-@dataclass(frozen=True, eq=False)
-class BasinStatistics:
-    """Per-type basin probabilities and moments of the initial states for one tracked path.
-
-    Attributes:
-        prob: (types, l) P_θ(D_j^θ) (within-type fractions; rows sum to 1).
-        first: (types, l, n) E_θ[x0 1_{D_j^θ}].
-        second: (types, l, n, n) E_θ[x0 x0ᵀ 1_{D_j^θ}], or None when not requested (Gaussian
-            populations compute them with the quadric method, also for half-space types).
-        error: (types,) absolute error estimate of the numerical quadric method (0: exact).
-        methods: per type, how the statistics were computed.
-    """
-
-    prob: np.ndarray
-    first: np.ndarray
-    second: np.ndarray | None
-    error: np.ndarray
-    methods: tuple
-
-
-@dataclass(frozen=True, eq=False)
-class NonuniformTracking:
-    """Tracking solution of every type and target for one path x̂ (type on axis 0).
-
-    Attributes (K steps, T types):
-        path: (K+1, n) x̂.
-        Gamma: (T, K+1, l, n, n) Γ_{j,k}^θ.
-        gain: (T, K, l, m, n) feedback gains K_{j,k}^θ.
-        beta: (T, K+1, l, n) β_{j,k}^θ.
-        delta: (T, K+1, l) δ_{j,k}^θ.
-        feedforward: (T, K, l, m) f_{j,k}^θ, so u_k = −K_{j,k}^θ x_k − f_{j,k}^θ (eq:ctrinit).
-
-    Unlike the uniform :class:`~equilibrium.riccati.TrackingSolution`, gains and feedforwards
-    carry a type axis first: index them with the agents' types and choices,
-    ``gain[agent_types, k, choice]`` (N, m, n), ``feedforward[agent_types, k, choice]`` (N, m).
-    """
-
-    path: np.ndarray
-    Gamma: np.ndarray
-    gain: np.ndarray
-    beta: np.ndarray
-    delta: np.ndarray
-    feedforward: np.ndarray
-
-
-@dataclass(frozen=True, eq=False)
 class AssumptionBounds:
     """The constants of Assumption ``assumption: bounds`` (eq. ``bounds``), discrete analogues.
 
@@ -325,8 +214,8 @@ class AssumptionBounds:
 # the game
 # ---------------------------------------------------------------------------------------------
 @dataclass(frozen=True, eq=False)
-class NonuniformGame(TimeGrid):
-    """The discrete-time collective-choice game with agent types (section 5).
+class NonuniformGame(GameProtocol):
+    """The discrete-time collective-choice game with agent types (section 5; :mod:`equilibrium.protocol`).
 
     Args:
         types: sequence of :class:`AgentType` (all with the same n and m).
@@ -485,20 +374,20 @@ class NonuniformGame(TimeGrid):
 
     def type_gains(self, theta: int, target: int) -> RiccatiGains:
         """The Riccati solution Γ_{j,k}^θ, K_{j,k}^θ (eq:abd-1init, Γ_K = M_θj I) of one type and target."""
-        theta, target = self._check_type_index(theta), self._check_target_index(target)
+        theta, target = self.check_type_index(theta), self._check_target_index(target)
         d = self._data[theta]
         return d.groups[d.group_of[target]].gains
 
     def halfspace_type(self, theta: int) -> bool:
         """True when type θ has one terminal weight for all targets (basins are polytopes)."""
-        return self._data[self._check_type_index(theta)].halfspace
+        return self._data[self.check_type_index(theta)].halfspace
 
     def type_game(self, theta: int, M: float | None = None, **overrides):
         """The uniform :class:`~equilibrium.game.Game` of type θ (scalar M: the type's M if all equal,
         else ``M`` must be given)."""
         from .game import Game
 
-        theta = self._check_type_index(theta)
+        theta = self.check_type_index(theta)
         Mv = self.M[theta]
         if M is None:
             if np.any(Mv != Mv[0]):
@@ -515,7 +404,7 @@ class NonuniformGame(TimeGrid):
         ``gamma``, ``Phi``, ``Psi`` and ``tracking(path)`` give Γ_j^θ, Φ_j^θ, Ψ_j^θ, β_j^θ, δ_j^θ."""
         from .continuous import ContinuousGame
 
-        theta, target = self._check_type_index(theta), self._check_target_index(target)
+        theta, target = self.check_type_index(theta), self._check_target_index(target)
         t = self.types[theta]
         return ContinuousGame(A=t.A, B=t.B, targets=self.targets[[target]], q=self.q, r=self.r,
                               M=float(self.M[theta, target]), T=self.T, **options)
@@ -578,81 +467,26 @@ class NonuniformGame(TimeGrid):
         return NonuniformTracking(path=path, Gamma=Gamma, gain=gain, beta=beta, delta=delta, feedforward=ff)
 
     # ------------------------------------------------------------------ agents
-    def _check_type_index(self, theta) -> int:
-        if isinstance(theta, bool) or not isinstance(theta, int | np.integer) or not 0 <= theta < self.n_types:
-            raise ValueError(f"type index must be an integer in 0..{self.n_types - 1}, got {theta!r}")
-        return int(theta)
-
     def _check_target_index(self, j) -> int:
         if isinstance(j, bool) or not isinstance(j, int | np.integer) or not 0 <= j < self.l:
             raise ValueError(f"target index must be an integer in 0..{self.l - 1}, got {j!r}")
         return int(j)
 
-    def check_agent_types(self, agent_types, N: int) -> np.ndarray:
-        """(N,) int type indices; None is allowed for a single-type game (all agents type 0)."""
-        if agent_types is None:
-            if self.n_types == 1:
-                return np.zeros(N, dtype=np.int64)
-            raise ValueError(f"agent_types is required: the game has {self.n_types} types, so each of the "
-                             f"{N} agents needs a type index in 0..{self.n_types - 1} (an (N,) integer array)")
-        a = np.asarray(agent_types)
-        if a.shape != (N,):
-            raise ValueError(f"agent_types must have shape ({N},), got {a.shape}")
-        if a.size and not np.issubdtype(a.dtype, np.integer):
-            if not np.all(np.mod(a, 1) == 0):
-                raise TypeError(f"agent_types must hold integer type indices, got dtype {a.dtype}")
-        a = a.astype(np.int64)
-        if a.size and (a.min() < 0 or a.max() >= self.n_types):
-            raise ValueError(f"agent_types must be in 0..{self.n_types - 1}, got values in [{a.min()}, {a.max()}]")
-        return a
+    @cached_property
+    def type_arrays(self) -> TypeArrays:
+        """(Ad, Bd, M) stacked over types (:mod:`equilibrium.protocol`)."""
+        return TypeArrays(self.Ad, self.Bd, self.M)
 
-    def _check_states(self, X0, name: str = "X0") -> np.ndarray:
-        return as_states(X0, name, self.n)
+    def _terminal_weights(self, agent_types: np.ndarray) -> np.ndarray:
+        return self.M[agent_types]
 
-    def step(self, X, U, agent_types=None) -> np.ndarray:
+    def step(self, X, U, *, agent_types=None) -> np.ndarray:
         """x_{k+1} = Ad_θ x + Bd_θ u for the whole population: X (N, n), U (N, m) → (N, n)."""
-        X = as_states(X, "X", self.n)
-        U = as_float_array(U, "U", ndim=2, bounded=True)
-        if U.shape != (X.shape[0], self.m):
-            raise ValueError(f"U must have shape ({X.shape[0]}, {self.m}) (one control per row of X), got {U.shape}")
+        X, U = self._check_step(X, U)
         a = self.check_agent_types(agent_types, X.shape[0])
         return np.einsum("nij,nj->ni", self.Ad[a], X) + np.einsum("nij,nj->ni", self.Bd[a], U)
 
-    def terminal_distance2(self, XK) -> np.ndarray:
-        """(N, l) |x_i − p_j|²."""
-        XK = as_states(XK, "XK", self.n)
-        return self._distance2(XK)
-
-    def _distance2(self, XK: np.ndarray) -> np.ndarray:
-        return (np.einsum("ni,ni->n", XK, XK)[:, None] - 2.0 * XK @ self.targets.T
-                + np.einsum("ji,ji->j", self.targets, self.targets)[None, :]).clip(min=0.0)
-
-    def cost_parts(self, X, U, mean=None, agent_types=None) -> dict[str, np.ndarray]:
-        """Per-agent parts of J_i (eq:sysininitial, discrete): ``social``, ``control`` and
-        ``terminal`` = min_j M_{θ_i j}/2 |x_{i,K} − p_j|²; X (K+1, N, n), U (K, N, m)."""
-        X = as_float_array(X, "X", ndim=3, bounded=True)
-        U = as_float_array(U, "U", ndim=3, bounded=True)
-        K = self.steps
-        if X.shape[0] != K + 1 or X.shape[2] != self.n:
-            raise ValueError(f"X must have shape ({K + 1}, N, {self.n}), got {X.shape}")
-        if U.shape != (K, X.shape[1], self.m):
-            raise ValueError(f"U must have shape ({K}, {X.shape[1]}, {self.m}), got {U.shape}")
-        a = self.check_agent_types(agent_types, X.shape[1])
-        xbar = X.mean(axis=1) if mean is None else as_float_array(mean, "mean", ndim=2)
-        if xbar.shape != (K + 1, self.n):
-            raise ValueError(f"mean must have shape ({K + 1}, {self.n}), got {xbar.shape}")
-        dev = X[:-1] - xbar[:-1, None, :]
-        social = 0.5 * self.q * self.dt * np.einsum("kni,kni->n", dev, dev)
-        control = 0.5 * self.r * self.dt * np.einsum("kni,kni->n", U, U)
-        terminal = 0.5 * (self.M[a] * self._distance2(X[-1])).min(axis=1)
-        return {"social": social, "control": control, "terminal": terminal}
-
-    def cost(self, X, U, mean=None, agent_types=None) -> np.ndarray:
-        """(N,) J_i of the discrete game with per-type terminal weights."""
-        parts = self.cost_parts(X, U, mean, agent_types)
-        return parts["social"] + parts["control"] + parts["terminal"]
-
-    def cost_to_go(self, X0, path, agent_types=None) -> np.ndarray:
+    def cost_to_go(self, X0, path, *, agent_types=None) -> np.ndarray:
         """(N, l) V_j^{θ_i}(x_i) = ½xᵀΓ_{j,0}x + β_{j,0}ᵀx + δ_{j,0} when tracking ``path``."""
         X0 = self._check_states(X0)
         a = self.check_agent_types(agent_types, X0.shape[0])
@@ -670,7 +504,7 @@ class NonuniformGame(TimeGrid):
         return V
 
     # ------------------------------------------------------------------ the operator G_p
-    def basin_statistics(self, path, population, agent_types=None, *, second: bool = False,
+    def basin_statistics(self, path, population, *, agent_types=None, second: bool = False,
                          **options) -> BasinStatistics:
         """P_θ(D_j^θ(x̂)), E_θ[x0 1_D] (and E_θ[x0x0ᵀ1_D] if ``second``) for every type and target.
 
@@ -682,28 +516,28 @@ class NonuniformGame(TimeGrid):
         from .nonuniform_solver import make_statistics
 
         path = self._check_path(path)
-        st = make_statistics(self, population, agent_types, **options)
+        st = make_statistics(self, population, agent_types=agent_types, **options)
         return st.statistics(self.coefficients(path), second=second)
 
-    def path_map(self, path, population, agent_types=None, **options) -> np.ndarray:
+    def path_map(self, path, population, *, agent_types=None, **options) -> np.ndarray:
         """G_p(x̂) (eq:meaninit): (K+1, n) population mean of the optimal trajectories tracking x̂."""
         from .nonuniform_solver import make_statistics
 
         path = self._check_path(path)
-        st = make_statistics(self, population, agent_types, **options)
+        st = make_statistics(self, population, agent_types=agent_types, **options)
         return st.G(path.ravel())[0].reshape(self.steps + 1, self.n)
 
-    def fixed_points(self, population, agent_types=None, **options):
+    def fixed_points(self, population, *, agent_types=None, **options):
         """Every fixed point of G_p found, as :class:`NonuniformEquilibrium` sorted by social cost.
 
         See :func:`equilibrium.nonuniform_solver.nonuniform_fixed_points` for methods and options.
         """
         from .nonuniform_solver import nonuniform_fixed_points
 
-        return nonuniform_fixed_points(self, population, agent_types, **options)
+        return nonuniform_fixed_points(self, population, agent_types=agent_types, **options)
 
     # ------------------------------------------------------------------ Assumption bounds
-    def assumption_bounds(self, population, agent_types=None, *, exact_k3_steps: int = 200) -> AssumptionBounds:
+    def assumption_bounds(self, population, *, agent_types=None, exact_k3_steps: int = 200) -> AssumptionBounds:
         """k1, k2, k3 of eq. ``bounds`` and Assumption ``assumption: bounds`` (see :class:`AssumptionBounds`)."""
         K, n, Qd, dt = self.steps, self.n, self.q * self.dt, self.dt
         if isinstance(population, Empirical):
@@ -758,104 +592,3 @@ def _k3_max(g: _Group, K: int, n: int, exact: bool) -> float:
             c = np.max(np.linalg.norm(C @ V, ord=2, axis=(1, 2)))
             best = max(best, float(a * c))
     return best
-
-
-# ---------------------------------------------------------------------------------------------
-# the equilibrium
-# ---------------------------------------------------------------------------------------------
-@dataclass(frozen=True, eq=False)
-class NonuniformEquilibrium(Equilibrium):
-    """A fixed point x̂ = G_p(x̂) of the nonuniform game and everything needed to play it.
-
-    Same surface as :class:`~equilibrium.result.Equilibrium` (``split``, ``mean_path``, ``xbar0``,
-    ``residual``, ``social_cost``, ``counts``, ``stability``, ``method``, ``choice``, ``control``,
-    ``rollout``, ``cost_to_go``, ``anticipated_cost``, ``tracking``), plus:
-
-    Attributes:
-        split: (l,) overall split Σ_θ w_θ split_by_type[θ] (Empirical: counts / N exactly).
-        split_by_type: (types, l) fraction of each type's agents choosing each target (rows sum
-            to 1; a type with no agents in an Empirical population has a row of NaN).
-        counts_by_type: (types, l) integer counts (Empirical), else None.
-        agent_types: (N,) the Empirical population's agent types, else None.
-        weights: (types,) the type weights used (Empirical: N_θ / N).
-        residual: |G_p(x̂) − x̂|_∞.
-        stability: spectral radius of the Jacobian of G_p at x̂ (< 1: locally attracting under
-            Picard iteration x̂ ← G_p(x̂)); None for Empirical populations.
-        iterations: Newton iterations (Gaussian) or best-response rounds (Empirical).
-
-    Agent types: ``choice``, ``cost_to_go``, ``control`` and ``rollout`` take ``agent_types``
-    ((N,) ints). If omitted: all agents are type 0 in a single-type game; for an Empirical
-    equilibrium, the population's own ``agent_types`` are used when the number of rows matches
-    the population size (the rows are taken to be the population's agents, in order); otherwise
-    a ValueError asks for them.
-    """
-
-    split_by_type: np.ndarray | None = None
-    counts_by_type: np.ndarray | None = None
-    agent_types: np.ndarray | None = None
-    weights: np.ndarray | None = None
-    iterations: int = 0
-
-    def _types(self, agent_types, N: int) -> np.ndarray:
-        if agent_types is None and self.agent_types is not None and N == self.agent_types.size:
-            return self.agent_types
-        return self.game.check_agent_types(agent_types, N)
-
-    @cached_property
-    def tracking(self) -> NonuniformTracking:
-        """Per-type, per-target β, δ, gains and feedforwards tracking x̂ (eq:abd-1init – eq:abd-3init)."""
-        return self.game.track(self.mean_path)
-
-    @cached_property
-    def _coef(self) -> PathCoefficients:
-        return self.game.coefficients(self.mean_path)
-
-    def cost_to_go(self, X0, agent_types=None) -> np.ndarray:
-        """(N, l) V_j^{θ_i}(x_i) = ½xᵀΓ_{j,0}^θx + β_{j,0}^θᵀx + δ_{j,0}^θ."""
-        X0 = self.game._check_states(X0)
-        return self.game._values(X0, self._types(agent_types, X0.shape[0]), self._coef)
-
-    def choice(self, X0, agent_types=None) -> np.ndarray:
-        """(N,) target picked by each agent (argmin_j V_j^{θ_i}, ties → lowest index; eq:daeinit)."""
-        return np.argmin(self.cost_to_go(X0, agent_types), axis=1)
-
-    def anticipated_cost(self, X0, agent_types=None) -> np.ndarray:
-        """(N,) cost each agent expects when the population mean is exactly x̂."""
-        return np.min(self.cost_to_go(X0, agent_types), axis=1)
-
-    def control(self, k: int, X, choice, agent_types=None) -> np.ndarray:
-        """(N, m) equilibrium control u = −K_{j,k}^θ x − f_{j,k}^θ (eq:ctrinit) with θ = agent_types, j = choice."""
-        k = as_index(k, "k", self.game.steps)
-        X = as_states(X, "X", self.game.n)
-        a = self._types(agent_types, X.shape[0])
-        ch = as_choice(choice, X.shape[0], self.game.l)
-        tr = self.tracking
-        return -np.einsum("nij,nj->ni", tr.gain[a, k, ch], X) - tr.feedforward[a, k, ch]
-
-    def rollout(self, X0, choice=None, agent_types=None) -> tuple[np.ndarray, np.ndarray]:
-        """Every agent plays its equilibrium feedback law from X0 (N, n).
-
-        Returns:
-            X: (K+1, N, n) states, U: (K, N, m) controls.
-        """
-        game = self.game
-        X0 = game._check_states(X0)
-        a = self._types(agent_types, X0.shape[0])
-        K, N = game.steps, X0.shape[0]
-        ch = self.choice(X0, a) if choice is None else as_choice(choice, N, game.l)
-        tr = self.tracking
-        Ad, Bd = game.Ad[a], game.Bd[a]
-        X = np.empty((K + 1, N, game.n))
-        U = np.empty((K, N, game.m))
-        X[0] = X0
-        for k in range(K):
-            U[k] = -np.einsum("nij,nj->ni", tr.gain[a, k, ch], X[k]) - tr.feedforward[a, k, ch]
-            X[k + 1] = np.einsum("nij,nj->ni", Ad, X[k]) + np.einsum("nij,nj->ni", Bd, U[k])
-        return X, U
-
-    def __repr__(self) -> str:
-        stab = "" if self.stability is None else f", stability={self.stability:.3g}"
-        sbt = np.array2string(self.split_by_type, precision=4).replace("\n", "")
-        return (f"NonuniformEquilibrium(split={np.array2string(self.split, precision=4)}, split_by_type={sbt}, "
-                f"social_cost={self.social_cost:.6g}, residual={self.residual:.2e}{stab}, method={self.method!r})")
-
