@@ -26,6 +26,7 @@ from equilibrium import (
 from .corpus import bad, good, params, run
 
 BR, MC = best_responses, interim_monte_carlo
+Z7 = np.zeros(7, dtype=np.int64)
 
 E, T = ValueError, TypeError
 A1, B1, P1 = [[0.0]], [[1.0]], [[-1.0], [1.0]]
@@ -256,10 +257,10 @@ EQUILIBRIA = [
     bad("rollout-X0-huge", lambda: EQ().rollout([[1e200]]), E, "X0 must have entries of magnitude"),
     good("rollout-choice-scalar", lambda: EQ().rollout(X0(), choice=1)[0][-1, :, 0],
          lambda x: np.all(x > 0)),
-    bad("control-k-negative", lambda: EQ().control(-1, X0(), choice=np.zeros(7, int)), E, "k must be an integer in [0, 20)"),
-    bad("control-k-too-big", lambda: EQ().control(20, X0(), choice=np.zeros(7, int)), E, "k must be an integer in [0, 20)"),
-    bad("control-k-float", lambda: EQ().control(1.5, X0(), choice=np.zeros(7, int)), T, "k must be an integer"),
-    bad("control-choice-range", lambda: EQ().control(0, X0(), choice=np.full(7, 3)), E, "choice must hold target indices"),
+    bad("control-k-negative", lambda: EQ().control(-1, X0(), choice=Z7), E, "k must be an integer in [0, 20)"),
+    bad("control-k-too-big", lambda: EQ().control(20, X0(), choice=Z7), E, "k must be an integer in [0, 20)"),
+    bad("control-k-float", lambda: EQ().control(1.5, X0(), choice=Z7), T, "k must be an integer"),
+    bad("control-choice-range", lambda: EQ().control(0, X0(), choice=Z7 + 3), E, "choice must hold target indices"),
     bad("cost-to-go-nan", lambda: EQ().cost_to_go([[np.nan]]), E, "X0 must be finite"),
 ]
 
