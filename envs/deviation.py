@@ -14,6 +14,7 @@ import numpy as np
 from gymnasium import spaces
 
 from equilibrium import Empirical, Equilibrium, Game, NonuniformGame, best_responses
+from equilibrium._validation import _to_float, as_options, as_seed
 
 from .collective_choice.bounds import control_bound
 from .collective_choice.core import CollectiveChoiceCore, TypeTable
@@ -289,8 +290,8 @@ class CollectiveChoiceDeviationEnv(gym.Env):
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         """Start an episode (Starting State); returns (observation, info)."""
-        super().reset(seed=seed)
-        options = {} if options is None else dict(options)
+        super().reset(seed=as_seed(seed))
+        options = as_options(options)
         allowed = ("deviator", "X0", "agent_types")
         unknown = set(options) - set(allowed)
         if unknown:
@@ -387,7 +388,10 @@ class CollectiveChoiceDeviationEnv(gym.Env):
         K = self.game.steps
         if self._k >= K:
             raise RuntimeError("step() called after the episode ended (k = K); call reset()")
-        a = np.asarray(action, dtype=np.float64)
+        try:
+            a = _to_float(action, "action")
+        except TypeError:
+            raise TypeError(f"action must be a real array of shape ({self.game.m},), got {action!r}") from None
         if a.shape != (self.game.m,):
             a = a.reshape(-1) if a.size == self.game.m else a
             if a.shape != (self.game.m,):

@@ -7,6 +7,7 @@ names the argument, what was expected and what was given.
 from __future__ import annotations
 
 import numbers
+from collections.abc import Mapping
 
 import numpy as np
 
@@ -59,6 +60,27 @@ def as_states(value, name: str, n: int) -> np.ndarray:
     if X.shape[1] != n:
         raise ValueError(f"{name} must have shape (N, {n}), got {X.shape}")
     return X
+
+
+def as_seed(seed) -> int | None:
+    """A reset seed: None or an integer >= 0 (the Gymnasium / numpy SeedSequence convention)."""
+    if seed is None:
+        return None
+    if isinstance(seed, bool) or not isinstance(seed, numbers.Integral):
+        raise TypeError(f"seed must be None or an integer >= 0, got {seed!r} ({type(seed).__name__})")
+    if seed < 0:
+        raise ValueError(f"seed must be None or an integer >= 0, got {seed!r}")
+    return int(seed)
+
+
+def as_options(options) -> dict:
+    """Reset options: None (no options) or a mapping of option names to values."""
+    if options is None:
+        return {}
+    if not isinstance(options, Mapping):
+        raise TypeError(f"options must be None or a dict of reset options (e.g. {{'X0': X0}}), got "
+                        f"{type(options).__name__} {options!r:.60}")
+    return dict(options)
 
 
 def as_size(value, name: str = "size") -> int:

@@ -11,6 +11,7 @@ from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
 from equilibrium import Empirical, Equilibrium, Game, NonuniformGame
+from equilibrium._validation import MAX_MAGNITUDE, as_options, as_seed, as_states
 
 from .bounds import control_bound
 from .core import CollectiveChoiceCore
@@ -314,20 +315,20 @@ class CollectiveChoiceEnv(ParallelEnv):
         Seeding: ``seed`` re-creates the environment's numpy Generator; without a seed the stream of the
         last seeded reset continues (fresh OS entropy if never seeded). Other option keys are ignored.
         """
+        seed = as_seed(seed)
+        options = as_options(options)
+        N, n = self.num_agents_max, self.game.n
+        X0 = options.get("X0")
+        if X0 is not None:
+            X0 = as_states(X0, "options['X0']", n)
+            if X0.shape != (N, n):
+                raise ValueError(f"options['X0'] must be a finite array of shape ({N}, {n}), got shape {X0.shape}")
         if seed is not None:
             self._rng = np.random.default_rng(seed)
         elif self._rng is None:
             self._rng = np.random.default_rng()
-        N, n = self.num_agents_max, self.game.n
-        X0 = None if options is None else options.get("X0")
-        if X0 is not None:
-            X0 = np.asarray(X0, dtype=np.float64)
-            if X0.shape != (N, n) or not np.all(np.isfinite(X0)):
-                raise ValueError(f"options['X0'] must be a finite array of shape ({N}, {n}), got shape {X0.shape}")
-        elif isinstance(self.population, Empirical):
-            X0 = self.population.X0
-        else:
-            X0 = self.population.sample(N, self._rng)
+        if X0 is None:
+            X0 = self.population.X0 if isinstance(self.population, Empirical) else self.population.sample(N, self._rng)
         if self._sample_types:
             self.core.set_agent_types(self._rng.choice(self.game.n_types, size=N, p=self.game.weights))
             self._obs.set_types(self.core.agent_types)
@@ -372,13 +373,18 @@ class CollectiveChoiceEnv(ParallelEnv):
             raise ValueError(f"actions is missing agent(s) {missing[:5]} ({len(missing)} missing): every live "
                              "agent must act at every step") from None
         try:
-            U = np.array(rows, dtype=np.float64)
+            U = np.array(rows)
         except (TypeError, ValueError):
             U = None
-        if U is None or U.shape != (len(agents), m):
+        if U is not None and U.dtype.kind in "fiu" and U.dtype != np.float64:
+            U = U.astype(np.float64)
+        if U is None or U.dtype != np.float64 or U.shape != (len(agents), m):
             for a, act in zip(agents, rows, strict=True):
                 try:
-                    arr = np.asarray(act, dtype=np.float64)
+                    arr = np.asarray(act)
+                    if arr.dtype.kind not in "fiub":
+                        raise TypeError
+                    arr = arr.astype(np.float64)
                 except (TypeError, ValueError):
                     raise TypeError(f"action of agent {a!r} must be a real array of shape ({m},), got "
                                     f"{act!r}") from None
@@ -393,6 +399,10 @@ class CollectiveChoiceEnv(ParallelEnv):
             names = [agents[i] for i in bad[:5]]
             raise ValueError(f"action of agent {names[0]!r} is not finite ({rows[bad[0]]!r}); "
                              f"{len(bad)} agent(s) with NaN/inf actions: {names}")
+        if not self.clip_actions and np.abs(U).max(initial=0.0) > MAX_MAGNITUDE:
+            i = int(np.argmax(np.abs(U).max(axis=1)))
+            raise ValueError(f"action of agent {agents[i]!r} must have entries of magnitude <= {MAX_MAGNITUDE:g} "
+                             f"with clip_actions=False (the squared costs would overflow float64), got {rows[i]!r}")
         if self.clip_actions:
             np.minimum(U, self.action_bound, out=U)
             np.maximum(U, self._neg_bound, out=U)
