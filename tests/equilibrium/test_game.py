@@ -120,11 +120,17 @@ def test_paper_basin_coefficients(seed):
 
 
 def test_ties_go_to_the_lowest_index():
-    """Duplicated targets give exactly equal scores: every agent must pick the first copy."""
+    """Duplicated targets give exactly equal scores: every agent must pick the first copy.
+
+    Game refuses duplicate targets (their basin probabilities would sum to 2), so the copy is set
+    on the frozen instance directly, before the basins are computed, to test the argmin rule alone."""
     rng = np.random.default_rng(4)
     A, B = np.array([[0.2, 1.0], [0.0, -0.1]]), np.array([[0.0], [1.0]])
     p = np.array([[1.0, 0.5], [-2.0, 0.3], [1.0, 0.5]])
-    game = Game(A, B, p, steps=10)
+    with pytest.raises(ValueError, match="targets must be distinct"):
+        Game(A, B, p, steps=10)
+    game = Game(A, B, p + [[0.0, 0.0], [0.0, 0.0], [9.0, 9.0]], steps=10)
+    object.__setattr__(game, "targets", p)
     X0 = rng.normal(0, 2, (400, 2))
     pop = Empirical(X0)
     counts = pop.counts(game.basins, np.array([0.3, 0.3, 0.4]))
