@@ -201,7 +201,39 @@ def epsilon_config_from_args(args: argparse.Namespace) -> EpsilonStudyConfig:
 
     config = from_mapping(EpsilonStudyConfig, mapping, where=where)
     _check_game_preset(config.preset)
+    from experiments.epsilon_study.tasks import check_methods
+
+    check_methods(config.methods)  # the dry run rejects what the real run rejects
+    check_out_dir(config.out, resume=args.resume, overwrite=args.overwrite, create=not args.dry_run)
     return config
+
+
+def check_out_dir(out, *, resume: bool, overwrite: bool, create: bool = True) -> None:
+    """ConfigError (exit 2, one line) for sweep-directory usage errors, before anything runs:
+    ``--resume`` with ``--overwrite``, ``--out`` naming an existing file, or a directory that cannot
+    be created or written (the nearest existing ancestor is a file or is not writable; with
+    ``create``, the directory is created here, so that any OS refusal is reported the same way)."""
+    import os
+    from pathlib import Path
+
+    if resume and overwrite:
+        raise ConfigError("--resume and --overwrite are mutually exclusive: --resume continues the sweep in --out, "
+                          "--overwrite discards it")
+    path = Path(out)
+    if path.exists() and not path.is_dir():
+        raise ConfigError(f"--out {str(out)!r} is an existing file, not a directory: give a directory for the sweep")
+    parent = path
+    while not parent.exists():
+        parent = parent.parent
+    if not parent.is_dir():
+        raise ConfigError(f"--out {str(out)!r} cannot be created: {str(parent)!r} is a file, not a directory")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise ConfigError(f"--out {str(out)!r} is not writable: no write permission in {str(parent)!r}")
+    if create:
+        try:
+            path.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise ConfigError(f"--out {str(out)!r} is not writable: cannot create it ({exc.strerror})") from None
 
 
 def sweep_options(args: argparse.Namespace) -> dict[str, Any]:
@@ -343,10 +375,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     entry = getattr(module, "main", None)
     if not callable(entry):
         return _error(command, f"{COMMANDS[command][0]} defines no main(args) function")
+    from experiments.backends import RayNotInstalledError
+
     try:
+        if command == "epsilon" and args.study.backend == "ray":
+            from experiments.backends import import_ray
+
+            import_ray()  # before the sweep starts: one line, no progress bar, no traceback
         code = entry(args)
-    except ConfigError as exc:
-        return _error(command, str(exc))
+    except (ConfigError, RayNotInstalledError) as exc:
+        return _error(command, " ".join(str(exc).split()))
     except KeyboardInterrupt:
         print("interrupted; finished tasks are saved (continue with --resume)", file=sys.stderr)
         return 130
