@@ -129,7 +129,7 @@ def test_ties_go_to_the_lowest_index():
     p = np.array([[1.0, 0.5], [-2.0, 0.3], [1.0, 0.5]])
     with pytest.raises(ValueError, match="targets must be distinct"):
         Game(A, B, p, steps=10)
-    game = Game(A, B, p + [[0.0, 0.0], [0.0, 0.0], [9.0, 9.0]], steps=10)
+    game = Game(A, B, p + np.array([[0.0, 0.0], [0.0, 0.0], [9.0, 9.0]]), steps=10)
     object.__setattr__(game, "targets", p)
     X0 = rng.normal(0, 2, (400, 2))
     pop = Empirical(X0)

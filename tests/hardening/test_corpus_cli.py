@@ -75,7 +75,7 @@ def cases(tmp):
     ro.chmod(0o500)
     out = ["--out", str(tmp / "sweep")]
     rows = [
-        ("resume-overwrite", [*EPS, "--resume", "--overwrite", *out], 
+        ("resume-overwrite", [*EPS, "--resume", "--overwrite", *out],
          "--resume and --overwrite are mutually exclusive"),
         ("resume-overwrite-dry", [*EPS, "--resume", "--overwrite", "--dry-run", *out], "mutually exclusive"),
         ("out-existing-file", [*EPS, "--out", str(f)], "is an existing file, not a directory"),
