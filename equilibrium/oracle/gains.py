@@ -10,6 +10,7 @@ import numpy as np
 from ..nonuniform import NonuniformGame
 from ..riccati import RiccatiGains, riccati_gains
 from ._checks import _check_n_agents
+from .precision import warn_if_growth
 
 
 # ---------------------------------------------------------------------------- gains
@@ -59,6 +60,8 @@ def deviation_gains(game, n_agents: int):
     """
     N = _check_n_agents(n_agents)
     per_game = _GAINS_CACHE.setdefault(game, {})
+    if not per_game:  # once per game: the a-priori precision check (oracle.precision)
+        warn_if_growth(game, stacklevel=4)
     if N in per_game:
         return per_game[N]
     q_eff = game.q * (1.0 - 1.0 / N) ** 2

@@ -7,6 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .gains import DeviationGains
+from .precision import warn_if_inconsistent
 
 
 # ---------------------------------------------------------------------------- result
@@ -45,6 +46,10 @@ class ExploitabilityResult:
     best_response_controls: np.ndarray | None = None
     message: str = ""
     agent_types: np.ndarray | None = None
+
+    def __post_init__(self):
+        # a posteriori precision check: Game.cost and the Riccati sweep must agree (oracle.precision)
+        warn_if_inconsistent(self.eps, self.equilibrium_cost, self.best_response_cost, stacklevel=5)
 
     @property
     def mean_eps(self) -> float:
