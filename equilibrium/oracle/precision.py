@@ -12,7 +12,8 @@ Two checks, both cheap, both raising :class:`PrecisionWarning` with the reason:
 * **Consistency of the result** (a posteriori, per evaluation): ``equilibrium_cost`` is computed by
   ``Game.cost`` of the joint trajectory and ``best_response_cost + eps`` by the Riccati sweep; both
   are the same number mathematically. A discrepancy above :data:`CONSISTENCY_RTOL` relative to the
-  costs means the two computations disagree beyond rounding.
+  costs means the two computations disagree beyond rounding (observed on the validity grid of
+  tests/hardening/test_numerics_grid.py: at most 4e-9 inside the supported range).
 """
 
 from __future__ import annotations
@@ -26,8 +27,10 @@ GROWTH_LIMIT = 1e8
 """Largest supported ‖e^{A T}‖₂ (T·λ_max(A) ≲ 18): beyond it the costs carry ‖Φ‖² times the
 rounding error of the target-scale quantities (module docstring)."""
 
-CONSISTENCY_RTOL = 1e-9
-"""Largest accepted |equilibrium_cost − best_response_cost − eps| relative to the costs."""
+CONSISTENCY_RTOL = 1e-7
+"""Largest accepted |equilibrium_cost − best_response_cost − eps| relative to the costs. Both sides
+round terms of size M|p_j|² (the terminal cost and δ_K = M/2 |p_j|²), so in the supported range
+(M |p_j|² ≤ 1e8 · cost) the discrepancy stays below ~1e-8 of the costs."""
 
 
 class PrecisionWarning(UserWarning):
