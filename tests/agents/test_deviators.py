@@ -91,7 +91,8 @@ def test_potential_shaping_telescopes():
             _, r, term, trunc, info = env.step(rng.uniform(-0.2, 0.2, size=2))
             total += r
             done = term or trunc
-        assert total == pytest.approx(-info["deviator_cost"] + v0, rel=1e-9, abs=1e-9)
+        scale = max(abs(info["deviator_cost"]), abs(v0))  # total is a difference of costs
+        assert total == pytest.approx(-info["deviator_cost"] + v0, rel=1e-9, abs=1e-10 * scale)
 
 
 def test_policy_deviation_against_manual_joint_rollout():
@@ -101,7 +102,7 @@ def test_policy_deviation_against_manual_joint_rollout():
     ev = evaluate_policy_deviation(pol, TASK, n_episodes=4, eval_seed=7)
     mfg = evaluate_policy_deviation(MFGPolicy(TASK.make_env().unwrapped.equilibrium), TASK, n_episodes=4,
                                     eval_seed=7)
-    np.testing.assert_allclose(mfg.gain, 0.0, atol=1e-9)
+    np.testing.assert_allclose(mfg.gain, 0.0, atol=1e-10 * np.abs(mfg.equilibrium_cost).max())  # cost differences
     # rebuild episode 0 by hand: same seed → same X0 and deviator
     env = TASK.make_env(learner_action=False, dtype=np.float64)
     env.reset(seed=7)
@@ -116,7 +117,7 @@ def test_policy_deviation_against_manual_joint_rollout():
     J = game.cost(X, U)[d]
     assert ev.deviator_cost[0] == pytest.approx(J, rel=1e-9)
     J_eq = game.cost(*eq.rollout(X0))[d]
-    assert ev.gain[0] == pytest.approx(J_eq - J, rel=1e-7, abs=1e-9)
+    assert ev.gain[0] == pytest.approx(J_eq - J, rel=1e-7, abs=1e-10 * max(abs(J_eq), abs(J)))
     assert preset("paper_binary").n_agents > 0  # the preset the task names exists
 
 

@@ -26,7 +26,7 @@ def test_equilibrium_option_reproduces_the_equilibrium_cost():
         assert terminated and not truncated and info["env_steps"] == env.unwrapped.game.steps
         # rewards summed step by step (core) vs Game.cost of the equilibrium rollout (oracle side)
         assert -reward == pytest.approx(info["equilibrium_cost"], rel=1e-12)
-        assert info["gain"] == pytest.approx(0.0, abs=1e-9)
+        assert info["gain"] == pytest.approx(0.0, abs=1e-10 * abs(info["equilibrium_cost"]))  # a cost difference
 
 
 def test_option_cost_matches_an_independent_simulation():

@@ -75,7 +75,7 @@ def test_equilibrium_and_best_response_replay(name):
     for seed in range(3):
         _, info0 = env.reset(seed=seed)
         total, info, _, _ = play(env, policy=lambda b: b.equilibrium_action())
-        assert info["deviator_cost"] == pytest.approx(info["equilibrium_cost"], rel=1e-9, abs=1e-12)
+        assert info["deviator_cost"] == pytest.approx(info["equilibrium_cost"], rel=1e-9)
         assert -total == pytest.approx(info["deviator_cost"], rel=1e-12)
         assert abs(info["gain"]) <= 1e-9 * info["equilibrium_cost"]
         assert info0["equilibrium_cost"] == info["equilibrium_cost"]
@@ -84,9 +84,12 @@ def test_equilibrium_and_best_response_replay(name):
         assert np.abs(A).max() <= 1.0
         _, info, _, _ = play(env, actions=A)
         assert info["deviator_cost"] == pytest.approx(info["best_response_cost"], rel=1e-8)
+        # exact_gain = J_eq − J_br is a difference of costs ~1e3: the tolerance scales with the costs
+        cost = max(abs(info["equilibrium_cost"]), abs(info["best_response_cost"]))
         assert info["exact_gain"] == pytest.approx(info["equilibrium_cost"] - info["best_response_cost"],
-                                                   rel=1e-6, abs=1e-9)
-        assert info["exact_gain"] >= 0 and info["recovery"] == pytest.approx(1.0, abs=1e-4)
+                                                   rel=1e-6, abs=1e-10 * cost)
+        assert info["exact_gain"] >= 0
+        assert info["recovery"] == pytest.approx(1.0, abs=1e-4 + 1e-10 * cost / max(info["exact_gain"], 1e-300))
 
 
 def test_costs_against_joint_game_cost():
@@ -108,7 +111,7 @@ def test_costs_against_joint_game_cost():
         ref = joint_cost(game, X, U, d, Xd, Ud)
         assert -total == pytest.approx(ref, rel=1e-10)
         assert info["deviator_cost"] == pytest.approx(ref, rel=1e-10)
-        assert info["gain"] == pytest.approx(J[d] - ref, rel=1e-8, abs=1e-9)
+        assert info["gain"] == pytest.approx(J[d] - ref, rel=1e-8, abs=1e-10 * max(abs(J[d]), abs(ref)))
         assert info["deviator_cost"] >= info["best_response_cost"] - 1e-9 * ref
 
 
