@@ -46,7 +46,11 @@ def _run_parallel(env, steps: int, seed: int) -> float:
 
 
 def bench_parallel(ns, steps_for, repeats: int) -> list[dict]:
-    from mpe2 import simple_spread_v3
+    try:
+        from mpe2 import simple_spread_v3
+    except ImportError as exc:  # mpe2 >= 1.2 renamed it simple_spread_v4 (a changed environment)
+        raise SystemExit("benchmarks/bench_env.py measures against mpe2's simple_spread_v3, which mpe2 >= 1.2 "
+                         "renamed: pip install 'mpe2>=0.0.1,<1.2' (the bench extra pins it)") from exc
 
     p = preset(DEFAULT_PRESET)
     rows = []

@@ -27,6 +27,8 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.collections import LineCollection
 from matplotlib.figure import Figure
 
+from experiments.results import set_default_mode
+
 __all__ = [
     "ANTICIPATED_STYLE",
     "REALIZED_STYLE",
@@ -92,6 +94,7 @@ def save(fig: Figure, path: str | Path) -> Path:
     try:
         with rc_context(STYLE):
             fig.savefig(tmp, format="png")
+        set_default_mode(tmp)  # mkstemp made it 0600; the other outputs are 0644
         os.replace(tmp, path)
     finally:
         if os.path.exists(tmp):

@@ -78,6 +78,13 @@ _UMASK = os.umask(0o022)
 os.umask(_UMASK)
 
 
+def set_default_mode(path: str | Path) -> None:
+    """Give a file written through a temporary file (mkstemp: mode 0600) the mode of an ordinary new
+    file, 0666 & ~umask (0644 under the usual umask), as JSON, CSV, Markdown and PNG outputs share."""
+    with contextlib.suppress(OSError):
+        os.chmod(path, 0o666 & ~_UMASK)
+
+
 def utc_now() -> str:
     """Current UTC time as an ISO 8601 string with seconds precision."""
     return datetime.now(timezone.utc).isoformat(timespec="seconds")
