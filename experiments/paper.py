@@ -390,7 +390,9 @@ def _binary(out: Path, opt: PaperOptions) -> dict:
     pop_in, pop_out = pre_in.population(), pre_out.population()
     ba = binary_analysis(game, pop_in)
     N = opt.n_binary
-    eqs_in = sorted(game.fixed_points(pop_in), key=lambda e: -e.split[0])
+    by_cost = game.fixed_points(pop_in)  # sorted by social cost: `solve` numbers them 1, 2, … in this order
+    number = {id(e): i for i, e in enumerate(by_cost, 1)}
+    eqs_in = sorted(by_cost, key=lambda e: -e.split[0])  # the paper's figure order (left split first)
     eqs_out = game.fixed_points(pop_out)
     X_in = pop_in.sample(N, np.random.default_rng(opt.seed))
     X_out = pop_out.sample(N, np.random.default_rng(opt.seed))
@@ -404,9 +406,9 @@ def _binary(out: Path, opt: PaperOptions) -> dict:
                                 realized=X.mean(axis=1))
         ax.set_xlabel(_BINARY_AXES[0])
         ax.set_ylabel(_BINARY_AXES[1])
-        label = f"Fig {9 + k}" if k < 3 else f"equilibrium {k + 1}"
+        label = f"Fig {9 + k}" if k < 3 else f"equilibrium #{number[id(eq)]}"
         stab = "stable" if eq.stability < 1 else "unstable"
-        ax.set_title(f"{label} — binary Gaussian case, μ0 = (0.5, 5) ∈ S(Σ0): equilibrium {k + 1} of "
+        ax.set_title(f"{label} — binary Gaussian case, μ0 = (0.5, 5) ∈ S(Σ0): equilibrium #{number[id(eq)]} of "
                      f"{len(eqs_in)}\n{_split_title(eq.split)} ({stab}, ρ = {eq.stability:.3g}); "
                      f"{N} draws")
         name = names[k] if k < 3 else f"fig_binary_eq{k + 1}.png"
@@ -436,7 +438,8 @@ def _binary(out: Path, opt: PaperOptions) -> dict:
     for k, paper in enumerate(_PAPER_BINARY):
         if k < len(eqs_in):
             st = compare_split(eqs_in[k].split, paper, decimals=2)
-            cmp.append(Comparison(f"Fig {9 + k}", f"equilibrium {k + 1} at μ0 = (0.5, 5)",
+            cmp.append(Comparison(f"Fig {9 + k}", f"equilibrium #{number[id(eqs_in[k])]} (solve's numbering, by "
+                                  "social cost) at μ0 = (0.5, 5)",
                                   "(" + ", ".join(paper) + ")", _fmt(eqs_in[k].split, 4), st,
                                   "" if st == MATCHED else why[k]))
     cmp.append(Comparison("Figs 9–11", "μ0 = (18, 5) outside S(Σ0): unique equilibrium λ = (0, 1)",

@@ -36,8 +36,9 @@ POLICIES = ("mfg", "no_social", "majority", "random")
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """The options of ``collective-choice render``."""
     from equilibrium.presets import DEFAULT_PRESET, PRESETS
+    from equilibrium.presets_nonuniform import NONUNIFORM_PRESETS
 
-    parser.add_argument("--preset", default=DEFAULT_PRESET, choices=sorted(PRESETS),
+    parser.add_argument("--preset", default=DEFAULT_PRESET, choices=sorted(PRESETS) + sorted(NONUNIFORM_PRESETS),
                         help=f"game preset (default {DEFAULT_PRESET})")
     parser.add_argument("--n-agents", type=int, default=None,
                         help="number of agents N (default: the preset's)")
@@ -97,6 +98,9 @@ def render_episode(preset: str, n_agents: int | None, seed: int, out: str | Path
     if setting == "known":
         from experiments.epsilon_study import initial_states
 
+        if not hasattr(p, "with_values"):  # a nonuniform preset (section 5): no known-X0 draw of its types
+            raise ValueError(f"setting 'known' is for the uniform presets; {preset!r} is a nonuniform preset "
+                             "(section 5): use setting 'distribution'")
         if N < 2:
             raise ValueError(f"the known setting needs n_agents >= 2, got {N}")
         population = Empirical(initial_states(preset, N, seed))

@@ -37,7 +37,7 @@ from typing import Any, Literal
 
 import numpy as np
 
-from equilibrium import Empirical, Gaussian, binary_analysis, simplex_lattice
+from equilibrium import Empirical, Gaussian, NonuniformGame, binary_analysis, simplex_lattice
 from equilibrium.binary import BinaryAnalysis
 from equilibrium.presets import DEFAULT_PRESET, PRESETS, Preset, preset
 from equilibrium.result import Equilibria
@@ -182,7 +182,12 @@ def solve(config: SolveConfig) -> SolveReport:
     """Build the game and population of ``config`` and compute every fixed point."""
     pre = preset(config.preset)
     game = pre.game(**config.game.as_dict())
-    distribution = pre.population(**config.initial.as_dict())
+    nonuniform = isinstance(game, NonuniformGame)
+    if nonuniform and (config.initial.as_dict() or config.population == "empirical"):
+        raise ConfigError(f"preset {config.preset!r} is nonuniform (section 5): its population is the preset's "
+                          "Gaussian P0 with the type weights; [initial] overrides and --population empirical "
+                          "are for the uniform presets")
+    distribution = pre.population() if nonuniform else pre.population(**config.initial.as_dict())
     if distribution.n != game.n:
         raise ConfigError(f"initial: the distribution has dimension {distribution.n}, the game "
                           f"has n = {game.n}")
@@ -194,7 +199,7 @@ def solve(config: SolveConfig) -> SolveReport:
     t0 = time.perf_counter()
     eqs = game.fixed_points(population, allow_empty=True)
     seconds = time.perf_counter() - t0
-    binary = binary_analysis(game, distribution) if game.l == 2 else None
+    binary = binary_analysis(game, distribution) if game.l == 2 and not nonuniform else None
     return SolveReport(config=config, preset=pre, game=game, population=population,
                        distribution=distribution, equilibria=eqs, binary=binary, seconds=seconds)
 
@@ -202,6 +207,13 @@ def solve(config: SolveConfig) -> SolveReport:
 # ---------------------------------------------------------------------------------------------
 # Text
 # ---------------------------------------------------------------------------------------------
+def _m(game) -> str:
+    """M of a uniform game, or the (types, l) terminal weights and type weights of a NonuniformGame."""
+    if isinstance(game, NonuniformGame):
+        return f"{[_short(row) for row in game.M]} per type (weights {_short(game.weights)})"
+    return f"{game.M:g}"
+
+
 def _vec(x, digits: int = 6) -> str:
     return "(" + ", ".join(f"{v:.{digits}f}" for v in np.asarray(x, dtype=float)) + ")"
 
@@ -244,7 +256,7 @@ def format_report(rep: SolveReport) -> str:
     if cfg.game.as_dict() or cfg.initial.as_dict():
         lines.append(f"overrides: {dict(cfg.game.as_dict(), **cfg.initial.as_dict())}")
     lines.append(f"game: n = {g.n}, m = {g.m}, l = {g.l} targets {[_short(p) for p in g.targets]}; "
-                 f"q = {g.q:g}, r = {g.r:g}, M = {g.M:g}, T = {g.T:g}, {g.steps} steps (dt = {g.dt:g})")
+                 f"q = {g.q:g}, r = {g.r:g}, M = {_m(g)}, T = {g.T:g}, {g.steps} steps (dt = {g.dt:g})")
     d = rep.distribution
     if isinstance(rep.population, Empirical):
         lines.append(f"population: {rep.population.size} known initial states drawn from "
@@ -308,7 +320,7 @@ def report_dict(rep: SolveReport) -> dict[str, Any]:
         "preset": rep.config.preset,
         "overrides": dict(rep.config.game.as_dict(), **rep.config.initial.as_dict()),
         "game": dict(A=g.A.tolist(), B=g.B.tolist(), targets=g.targets.tolist(), q=g.q, r=g.r,
-                     M=g.M, T=g.T, steps=g.steps),
+                     M=np.asarray(g.M).tolist(), T=g.T, steps=g.steps),
         "population": {"kind": rep.config.population, "mean": rep.distribution.mean.tolist(),
                        "cov": rep.distribution.cov.tolist()},
         "method": rep.equilibria.method,
@@ -348,6 +360,8 @@ def split_map_values(game, population, alpha: np.ndarray) -> np.ndarray:
 def plot_fixed_point_map(rep: SolveReport, path: str | Path, *, resolution: int = 90) -> Path | None:
     """The split map with its fixed points (l = 2) or its residual field on Δ_3 (l = 3)."""
     game, pop, eqs = rep.game, rep.population, rep.equilibria
+    if isinstance(game, NonuniformGame):
+        return None  # the split map of section 5 is G_p on the mean paths, not λ ↦ F_s(λ)
     empirical = isinstance(pop, Empirical)
     title = f"{rep.config.preset}: {len(eqs)} fixed point(s)"
     if game.l == 2:
@@ -396,7 +410,9 @@ def main(args: argparse.Namespace) -> int:
     if not getattr(args, "no_plot", False):
         png = plot_fixed_point_map(rep, out / MAP_PNG)
         if png is None:
-            print(f"(no fixed-point plot for l = {rep.game.l} targets)")
+            what = ("a nonuniform game (section 5)" if isinstance(rep.game, NonuniformGame)
+                    else f"l = {rep.game.l} targets")
+            print(f"(no fixed-point plot for {what})")
         else:
             written.append(png)
     print("wrote " + ", ".join(str(p) for p in written))

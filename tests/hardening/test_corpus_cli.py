@@ -102,6 +102,10 @@ def cases(tmp):
         ("solve-unknown-preset", ["solve", "--preset", "nope"], "unknown preset 'nope'"),
         ("render-unknown-preset", ["render", "--preset", "nope", "--out", str(tmp / "r")], "nope"),
         ("paper-unknown-option", ["paper", "--bogus"], "unrecognized arguments: --bogus"),
+        ("solve-nonuniform-empirical", ["solve", "--preset", "scalar_preferences", "--population", "empirical",
+                                        "--out", str(tmp / "s")], "is nonuniform (section 5)"),
+        ("render-nonuniform-known", ["render", "--preset", "scalar_preferences", "--setting", "known",
+                                     "--out", str(tmp / "r.gif")], "setting 'known' is for the uniform presets"),
     ]
     out_cases = [good(f"cli-{name}", (lambda a=argv: cli(a)), usage_error(phrase)) for name, argv, phrase in rows]
     out_cases += [
@@ -110,6 +114,11 @@ def cases(tmp):
              usage_error("needs Ray")),
         good("cli-dry-run-valid", lambda: cli([*EPS, "--dry-run", *out]), ok_dry_run("task(s)")),
         good("cli-no-command", lambda: cli([]), lambda o: o.code == 2),
+        good("cli-solve-nonuniform", lambda: cli(["solve", "--preset", "scalar_preferences", "--out", str(tmp / "s")]),
+             lambda o: o.code == 0 and "1 equilibrium" in o.out and "per type" in o.out),
+        good("cli-render-nonuniform", lambda: cli(["render", "--preset", "scalar_preferences", "--n-agents", "8",
+                                                   "--steps", "5", "--out", str(tmp / "r.gif")]),
+             lambda o: o.code == 0 and "wrote" in o.out),
     ]
     return out_cases
 
