@@ -1,4 +1,4 @@
-"""The discrete-time collective-choice game (``shared/docs/design.md`` §1).
+"""The discrete-time collective-choice game (docs/conventions.md §1).
 
 Continuous time (eq: agents dynamics, eq:sysinde):
     dx_i/dt = A x_i + B u_i,
@@ -20,7 +20,7 @@ from functools import cached_property
 import numpy as np
 from scipy.linalg import expm
 
-from ._validation import as_float_array, as_scalar, as_split, as_system
+from ._validation import as_float_array, as_scalar, as_system
 from .basins import BasinCoefficients, basin_coefficients
 from .protocol import GameProtocol, TypeArrays
 from .riccati import (
@@ -107,17 +107,6 @@ class Game(GameProtocol):
         if self.check_controllable:
             warn_if_uncontrollable(A, B)
 
-    # ------------------------------------------------------------------ sizes
-    @property
-    def n(self) -> int:
-        """State dimension."""
-        return self.A.shape[0]
-
-    @property
-    def m(self) -> int:
-        """Control dimension."""
-        return self.B.shape[1]
-
     # ------------------------------------------------------------------ discretization
     @cached_property
     def _zoh(self) -> tuple[np.ndarray, np.ndarray]:
@@ -125,14 +114,6 @@ class Game(GameProtocol):
         Ad.setflags(write=False)
         Bd.setflags(write=False)
         return Ad, Bd
-
-    @property
-    def Ad(self) -> np.ndarray:
-        return self._zoh[0]
-
-    @property
-    def Bd(self) -> np.ndarray:
-        return self._zoh[1]
 
     # ------------------------------------------------------------------ Riccati solutions
     @cached_property
@@ -153,7 +134,7 @@ class Game(GameProtocol):
 
     def track(self, path) -> TrackingSolution:
         """β_k^j, δ_k^j and feedforwards for tracking ``path`` (K+1, n) (Lemma lemma: tracking)."""
-        path = as_float_array(path, "path", ndim=2, bounded=True)
+        path = as_float_array(path, "path", ndim=2)
         if path.shape != (self.steps + 1, self.n):
             raise ValueError(f"path must have shape ({self.steps + 1}, {self.n}), got {path.shape}")
         return track(self.gains, path, self.targets, self.q * self.dt, self.M)
@@ -185,12 +166,11 @@ class Game(GameProtocol):
     def step(self, X, U, *, agent_types=None) -> np.ndarray:
         """One step of the dynamics for the whole population: X (N, n), U (N, m) → (N, n)."""
         X, U = self._check_step(X, U)
-        if agent_types is not None:
-            self.check_agent_types(agent_types, X.shape[0])
+        self.check_agent_types(agent_types, X.shape[0])  # one type: None or all 0
         return self._step(X, U)
 
-    def _step(self, X: np.ndarray, U: np.ndarray) -> np.ndarray:
-        """:meth:`step` without the argument checks (internal loops over k)."""
+    def _step(self, X: np.ndarray, U: np.ndarray, agent_types=None) -> np.ndarray:
+        """:meth:`step` of checked arguments (internal loops over k)."""
         return X @ self.Ad.T + U @ self.Bd.T
 
     # ------------------------------------------------------------------ equilibria
@@ -202,16 +182,18 @@ class Game(GameProtocol):
         """
         from .fixed_points import fixed_points
 
-        if agent_types is not None:
-            self.check_agent_types(agent_types, len(np.atleast_1d(agent_types)))
+        self.check_agent_types(agent_types, np.size(agent_types))
         return fixed_points(self, population, **options)
 
     # ------------------------------------------------------------------ validation helpers
     def _check_split(self, split) -> np.ndarray:
-        return as_split(split, self.l)
+        split = as_float_array(split, "split", ndim=1)
+        if split.shape != (self.l,):
+            raise ValueError(f"split must have shape ({self.l},), got {split.shape}")
+        return split
 
     def _check_state(self, x, name: str) -> np.ndarray:
-        x = as_float_array(x, name, ndim=1, bounded=True)
+        x = as_float_array(x, name, ndim=1)
         if x.shape != (self.n,):
             raise ValueError(f"{name} must have shape ({self.n},), got {x.shape}")
         return x

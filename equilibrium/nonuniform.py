@@ -1,7 +1,7 @@
 """Nonuniform populations with a priori preferences (paper section 5), in discrete time.
 
 Agent i has a type θ_i = (A_θ, B_θ, M_θ1 … M_θl) from a finite set of types (eq:nonuniformdyna,
-eq:sysininitial). In the discrete game of ``shared/docs/design.md`` §1 (dt = T/K, zero-order hold
+eq:sysininitial). In the discrete game of docs/conventions.md §1 (dt = T/K, zero-order hold
 (Ad_θ, Bd_θ), Qd = q dt, Rd = r dt) agent i pays
 
     J_i = Σ_k dt (q/2 |x_{i,k} − x̄_k|² + r/2 |u_{i,k}|²) + min_j M_{θ_i j}/2 |x_{i,K} − p_j|².
@@ -36,7 +36,8 @@ The population mean of the best responses to x̂ is the operator G_p of eq:meani
 
 where types are independent of the initial states (Gaussian or Gaussian-mixture populations with
 type weights w_θ), or an Empirical population with each agent's type given (w_θ = N_θ/N). Its
-fixed points (:mod:`equilibrium.nonuniform_solver`) are the equilibria.
+fixed points (:mod:`equilibrium.nonuniform_solver`; all of them, certified, for Empirical
+populations: :mod:`equilibrium.nonuniform_exhaustive`) are the equilibria.
 """
 
 from __future__ import annotations
@@ -297,15 +298,6 @@ class NonuniformGame(GameProtocol):
             for i, t in enumerate(types):  # loop over types
                 warn_if_uncontrollable(t.A, t.B, f"types[{i}]: (A, B)")
 
-    # ------------------------------------------------------------------ sizes
-    @property
-    def n(self) -> int:
-        return self.A.shape[1]
-
-    @property
-    def m(self) -> int:
-        return self.B.shape[2]
-
     @property
     def n_types(self) -> int:
         """Number of agent types."""
@@ -319,16 +311,6 @@ class NonuniformGame(GameProtocol):
         Ad.setflags(write=False)
         Bd.setflags(write=False)
         return Ad, Bd
-
-    @property
-    def Ad(self) -> np.ndarray:
-        """(types, n, n) zero-order-hold state matrices."""
-        return self._zoh[0]
-
-    @property
-    def Bd(self) -> np.ndarray:
-        """(types, n, m) zero-order-hold input matrices."""
-        return self._zoh[1]
 
     @property
     def gains(self):
@@ -483,7 +465,11 @@ class NonuniformGame(GameProtocol):
     def step(self, X, U, *, agent_types=None) -> np.ndarray:
         """x_{k+1} = Ad_θ x + Bd_θ u for the whole population: X (N, n), U (N, m) → (N, n)."""
         X, U = self._check_step(X, U)
-        a = self.check_agent_types(agent_types, X.shape[0])
+        return self._step(X, U, self.check_agent_types(agent_types, X.shape[0]))
+
+    def _step(self, X: np.ndarray, U: np.ndarray, agent_types: np.ndarray) -> np.ndarray:
+        """:meth:`step` of checked arguments and (N,) checked types (internal loops over k)."""
+        a = agent_types
         return np.einsum("nij,nj->ni", self.Ad[a], X) + np.einsum("nij,nj->ni", self.Bd[a], U)
 
     def cost_to_go(self, X0, path, *, agent_types=None) -> np.ndarray:
@@ -528,7 +514,10 @@ class NonuniformGame(GameProtocol):
         return st.G(path.ravel())[0].reshape(self.steps + 1, self.n)
 
     def fixed_points(self, population, *, agent_types=None, **options):
-        """Every fixed point of G_p found, as :class:`NonuniformEquilibrium` sorted by social cost.
+        """The fixed points of G_p found, as :class:`NonuniformEquilibrium` sorted by social cost:
+        every one when the result's ``complete`` is True (the exhaustive Empirical searches), those
+        reached by the starts otherwise (Gaussian / mixture populations, or beyond ``max_lattice``;
+        see the result's ``coverage``).
 
         See :func:`equilibrium.nonuniform_solver.nonuniform_fixed_points` for methods and options.
         """

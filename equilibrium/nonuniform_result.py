@@ -143,30 +143,13 @@ class NonuniformEquilibrium(Equilibrium):
         k = as_index(k, "k", self.game.steps)
         X = as_states(X, "X", self.game.n)
         a = self._types(agent_types, X.shape[0])
-        ch = as_choice(choice, X.shape[0], self.game.l)
+        return self._control(k, X, as_choice(choice, X.shape[0], self.game.l), a)
+
+    def _control(self, k: int, X: np.ndarray, choice: np.ndarray, agent_types: np.ndarray) -> np.ndarray:
+        """:meth:`control` of checked arguments."""
+        a, ch = agent_types, choice
         tr = self.tracking
         return -np.einsum("nij,nj->ni", tr.gain[a, k, ch], X) - tr.feedforward[a, k, ch]
-
-    def rollout(self, X0, *, choice=None, agent_types=None) -> tuple[np.ndarray, np.ndarray]:
-        """Every agent plays its equilibrium feedback law from X0 (N, n).
-
-        Returns:
-            X: (K+1, N, n) states, U: (K, N, m) controls.
-        """
-        game = self.game
-        X0 = game._check_states(X0)
-        a = self._types(agent_types, X0.shape[0])
-        K, N = game.steps, X0.shape[0]
-        ch = self.choice(X0, agent_types=a) if choice is None else as_choice(choice, N, game.l)
-        tr = self.tracking
-        Ad, Bd = game.Ad[a], game.Bd[a]
-        X = np.empty((K + 1, N, game.n))
-        U = np.empty((K, N, game.m))
-        X[0] = X0
-        for k in range(K):
-            U[k] = -np.einsum("nij,nj->ni", tr.gain[a, k, ch], X[k]) - tr.feedforward[a, k, ch]
-            X[k + 1] = np.einsum("nij,nj->ni", Ad, X[k]) + np.einsum("nij,nj->ni", Bd, U[k])
-        return X, U
 
     def __repr__(self) -> str:
         stab = "" if self.stability is None else f", stability={self.stability:.3g}"

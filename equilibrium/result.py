@@ -95,11 +95,11 @@ class Equilibrium:
         game = self.game
         k = as_index(k, "k", game.steps)
         X = as_states(X, "X", game.n)
-        if agent_types is not None:
-            self._types(agent_types, X.shape[0])
-        return self._control(k, X, as_choice(choice, X.shape[0], game.l))
+        a = self._types(agent_types, X.shape[0])
+        return self._control(k, X, as_choice(choice, X.shape[0], game.l), a)
 
-    def _control(self, k: int, X: np.ndarray, choice: np.ndarray) -> np.ndarray:
+    def _control(self, k: int, X: np.ndarray, choice: np.ndarray, agent_types: np.ndarray) -> np.ndarray:
+        """:meth:`control` of checked arguments (one type: ``agent_types`` unused)."""
         return -X @ self.game.gains.K[k].T - self.tracking.feedforward[k, choice]
 
     def rollout(self, X0, *, choice=None, agent_types=None) -> tuple[np.ndarray, np.ndarray]:
@@ -110,15 +110,15 @@ class Equilibrium:
         """
         game = self.game
         X0 = game._check_states(X0)
-        self._types(agent_types, X0.shape[0])
+        a = self._types(agent_types, X0.shape[0])
         K, N = game.steps, X0.shape[0]
-        ch = self.choice(X0) if choice is None else as_choice(choice, N, game.l)
+        ch = self.choice(X0, agent_types=a) if choice is None else as_choice(choice, N, game.l)
         X = np.empty((K + 1, N, game.n))
         U = np.empty((K, N, game.m))
         X[0] = X0
         for k in range(K):
-            U[k] = self._control(k, X[k], ch)
-            X[k + 1] = game._step(X[k], U[k])
+            U[k] = self._control(k, X[k], ch, a)  # arguments checked once, above
+            X[k + 1] = game._step(X[k], U[k], a)
         return X, U
 
     def __repr__(self) -> str:
@@ -128,6 +128,38 @@ class Equilibrium:
                 f"method={self.method!r})")
 
 
+@dataclass(frozen=True)
+class Coverage:
+    """How the starts of a multi-start search spread over the fixed points it found.
+
+    Attributes:
+        n_starts: number of starts run.
+        n_reached: starts that ended at a fixed point (the others failed or cycled).
+        hits: per returned fixed point (in the list's order), how many starts reached it.
+        missed_probability: Good–Turing estimate f₁ / n_reached (f₁: fixed points reached by
+            exactly one start) of the chance that one more start would reach a fixed point not
+            in the list; 1.0 when no start reached any. A heuristic (the starts are a lattice,
+            not a random sample): 0 does not certify that the list is complete.
+    """
+
+    n_starts: int
+    n_reached: int
+    hits: tuple
+    missed_probability: float
+
+    @classmethod
+    def from_hits(cls, n_starts: int, hits) -> Coverage:
+        hits = tuple(int(h) for h in hits)
+        reached = sum(hits)
+        f1 = sum(1 for h in hits if h == 1)
+        return cls(n_starts=int(n_starts), n_reached=reached, hits=hits,
+                   missed_probability=f1 / reached if reached else 1.0)
+
+    def __str__(self) -> str:
+        return (f"{self.n_reached} of {self.n_starts} starts reached a fixed point, hits per fixed point "
+                f"{list(self.hits)}, Good-Turing estimate of a missed one {self.missed_probability:.2g}")
+
+
 class Equilibria(list):
     """The list of fixed points found (sorted by social cost), with a solver report.
 
@@ -135,10 +167,17 @@ class Equilibria(list):
         message: what was searched and found.
         n_evaluations: number of split-map evaluations.
         method: the search method.
+        complete: True when the search is exhaustive (the list holds every fixed point), False
+            when it is not (a scan or multi-start search: every returned point is a fixed point,
+            but one may have been missed).
+        coverage: :class:`Coverage` of a multi-start search, else None.
     """
 
-    def __init__(self, items, *, method: str, message: str, n_evaluations: int):
+    def __init__(self, items, *, method: str, message: str, n_evaluations: int, complete: bool,
+                 coverage: Coverage | None = None):
         super().__init__(items)
         self.method = method
         self.message = message
         self.n_evaluations = n_evaluations
+        self.complete = complete
+        self.coverage = coverage

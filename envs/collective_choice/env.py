@@ -16,7 +16,7 @@ from equilibrium._validation import MAX_MAGNITUDE, as_options, as_seed, as_state
 from .bounds import control_bound
 from .core import CollectiveChoiceCore
 from .observations import MODES, NEEDS_EQUILIBRIUM, ObservationBuilder, make_space
-from .setup import agent_types_for, proportional_types, resolve_setup, solve_equilibria
+from .setup import agent_types_for, check_bound, check_dtype, proportional_types, resolve_setup, solve_equilibria
 
 __all__ = ["CollectiveChoiceEnv", "proportional_types"]
 
@@ -30,7 +30,7 @@ class CollectiveChoiceEnv(ParallelEnv):
     N agents with linear dynamics each pick one of l targets p_1 … p_l and steer towards it, while a
     social cost pulls every agent towards the population mean (the paper's eq: agents dynamics,
     eq:sysinde). The environment simulates the project's exact discrete-time game
-    (``shared/docs/design.md`` §1): dt = T / K, (Ad, Bd) the zero-order-hold discretization of (A, B),
+    (docs/conventions.md §1): dt = T / K, (Ad, Bd) the zero-order-hold discretization of (A, B),
 
         x_{i,k+1} = Ad x_{i,k} + Bd u_{i,k},    k = 0 … K−1,
         J_i = Σ_k dt (q/2 |x_{i,k} − x̄_k|² + r/2 |u_{i,k}|²) + M/2 min_j |x_{i,K} − p_j|²,
@@ -198,9 +198,7 @@ class CollectiveChoiceEnv(ParallelEnv):
         # ---------------------------------------------------------------- options
         if observation not in MODES:
             raise ValueError(f"observation must be one of {MODES}, got {observation!r}")
-        dtype = np.dtype(dtype)
-        if dtype not in (np.dtype(np.float32), np.dtype(np.float64)):
-            raise ValueError(f"dtype must be float32 or float64, got {dtype}")
+        dtype = check_dtype(dtype)
         if max_cycles is None:
             max_cycles = game.steps
         if isinstance(max_cycles, bool) or not isinstance(max_cycles, int | np.integer) or max_cycles < 1:
@@ -233,10 +231,7 @@ class CollectiveChoiceEnv(ParallelEnv):
 
             bound = control_bound(game, population, n_agents, equilibria)
         else:
-            bound = np.broadcast_to(np.asarray(action_bound, dtype=np.float64), (game.m,)).copy()
-            if not np.all(np.isfinite(bound)) or np.any(bound <= 0):
-                raise ValueError(f"action_bound must be positive and finite (scalar or ({game.m},)), got "
-                                 f"{action_bound!r}")
+            bound = check_bound(action_bound, game.m, "action_bound")
         # the float64 bound actually applied equals the space's (possibly float32) bound
         self.action_bound = bound.astype(dtype).astype(np.float64)
         self.action_bound.setflags(write=False)
