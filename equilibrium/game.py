@@ -20,7 +20,7 @@ from functools import cached_property
 import numpy as np
 from scipy.linalg import expm
 
-from ._validation import as_float_array, as_scalar, as_system
+from ._validation import as_float_array, as_scalar, as_split, as_system
 from .basins import BasinCoefficients, basin_coefficients
 from .protocol import GameProtocol, TypeArrays
 from .riccati import (
@@ -134,7 +134,7 @@ class Game(GameProtocol):
 
     def track(self, path) -> TrackingSolution:
         """β_k^j, δ_k^j and feedforwards for tracking ``path`` (K+1, n) (Lemma lemma: tracking)."""
-        path = as_float_array(path, "path", ndim=2)
+        path = as_float_array(path, "path", ndim=2, bounded=True)
         if path.shape != (self.steps + 1, self.n):
             raise ValueError(f"path must have shape ({self.steps + 1}, {self.n}), got {path.shape}")
         return track(self.gains, path, self.targets, self.q * self.dt, self.M)
@@ -187,13 +187,10 @@ class Game(GameProtocol):
 
     # ------------------------------------------------------------------ validation helpers
     def _check_split(self, split) -> np.ndarray:
-        split = as_float_array(split, "split", ndim=1)
-        if split.shape != (self.l,):
-            raise ValueError(f"split must have shape ({self.l},), got {split.shape}")
-        return split
+        return as_split(split, self.l)
 
     def _check_state(self, x, name: str) -> np.ndarray:
-        x = as_float_array(x, name, ndim=1)
+        x = as_float_array(x, name, ndim=1, bounded=True)
         if x.shape != (self.n,):
             raise ValueError(f"{name} must have shape ({self.n},), got {x.shape}")
         return x
