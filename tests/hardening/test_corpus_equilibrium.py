@@ -13,10 +13,13 @@ import numpy as np
 from scipy.linalg import expm
 
 from equilibrium import (
+    AgentType,
+    ContinuousGame,
     Empirical,
     Game,
     Gaussian,
     GaussianMixture,
+    NonuniformGame,
     best_responses,
     exploitability,
     interim_exploitability,
@@ -303,7 +306,74 @@ ORACLE = [
     bad("mc-rng", lambda: MC(G(), GAUSS_EQ(), [0.0], 5, 0), T, "rng must be a numpy.random.Generator"),
 ]
 
-CASES = CONSTRUCTOR + STEP + POPULATIONS + EQUILIBRIA + ORACLE
+def agent_type(**kw):
+    args = dict(A=A1, B=B1, M=[20.0, 20.0])
+    args.update(kw)
+    return AgentType(**args)
+
+
+def nonuniform(types=None, **kw):
+    args = dict(targets=P1, q=2.0, r=1.0, T=1.0, steps=10)
+    args.update(kw)
+    return NonuniformGame([agent_type(), agent_type(M=[0.5, 20.0])] if types is None else types, **args)
+
+
+@cache
+def NU_EQ():
+    return nonuniform().fixed_points(Gaussian([0.1], [[0.25]]))[0]
+
+
+def cg(**kw):
+    args = dict(A=A1, B=B1, targets=P1, q=2.0, r=1.0, M=20.0, T=1.0)
+    args.update(kw)
+    return ContinuousGame(**args)
+
+
+NONUNIFORM = [
+    bad("type-A-complex", lambda: agent_type(A=[[1j]]), T, "A must be an array of real numbers"),
+    bad("type-B-complex", lambda: agent_type(B=[[1j]]), T, "B must be an array of real numbers"),
+    bad("type-B-rows", lambda: agent_type(B=[[1.0], [1.0]]), E, "B must have shape (1, *)"),
+    bad("type-M-negative", lambda: agent_type(M=[-1.0, 2.0]), E, "M must hold terminal weights > 0"),
+    bad("type-M-nan", lambda: agent_type(M=[np.nan, 2.0]), E, "M must be finite"),
+    bad("type-weight-negative", lambda: agent_type(weight=-1.0), E, "weight must be >= 0"),
+    bad("type-name-int", lambda: agent_type(name=3), T, "name must be a str"),
+    bad("nu-types-empty", lambda: nonuniform(types=[]), E, "types must hold at least one AgentType"),
+    bad("nu-types-not-type", lambda: nonuniform(types=["a"]), T, "types[0] must be an AgentType"),
+    bad("nu-types-n-mismatch", lambda: nonuniform(types=[agent_type(), agent_type(A=np.eye(2), B=[[1.0], [0.0]])]),
+        E, "types[1].A must have shape (1, 1)"),
+    bad("nu-M-count", lambda: nonuniform(types=[agent_type(M=[1.0, 2.0, 3.0])]), E, "types[0].M must have 2 entries"),
+    bad("nu-weights-zero", lambda: nonuniform(types=[agent_type(weight=0.0)]), E, "weights must not all be 0"),
+    bad("nu-targets-duplicate", lambda: nonuniform(targets=[[1.0], [1.0]]), E, "targets must be distinct"),
+    bad("nu-targets-complex", lambda: nonuniform(targets=[[1j], [1.0]]), T, "targets must be an array of real numbers"),
+    bad("nu-steps-zero", lambda: nonuniform(steps=0), E, "steps must be >= 1"),
+    bad("nu-step-types-range", lambda: nonuniform().step([[0.0]], [[0.0]], agent_types=[2]), E,
+        "agent_types must be in 0..1"),
+    bad("nu-step-types-float", lambda: nonuniform().step([[0.0]], [[0.0]], agent_types=[0.5]), T,
+        "agent_types must hold integer type indices"),
+    bad("nu-step-X-nan", lambda: nonuniform().step([[np.nan]], [[0.0]], agent_types=[0]), E, "X must be finite"),
+    bad("nu-step-U-shape", lambda: nonuniform().step([[0.0]], [[0.0, 1.0]], agent_types=[0]), E,
+        "U must have shape (1, 1)"),
+    bad("nu-types-required", lambda: nonuniform().step([[0.0]], [[0.0]]), E, "agent_types is required"),
+    bad("nu-rollout-choice-negative", lambda: NU_EQ().rollout([[0.0], [0.1]], choice=-1, agent_types=[0, 1]), E,
+        "choice must hold target indices in [0, 2)"),
+    bad("nu-control-k-range", lambda: NU_EQ().control(10, [[0.0]], choice=0, agent_types=[0]), E,
+        "k must be an integer in [0, 10)"),
+    good("nu-step-value", lambda: nonuniform().step([[0.5], [1.0]], [[1.0], [2.0]], agent_types=[0, 1]),
+         lambda x: close(x, [[0.5 + 0.1], [1.0 + 0.2]])),
+    bad("cg-r-zero", lambda: cg(r=0.0), E, "r must be > 0"),
+    bad("cg-M-nan", lambda: cg(M=np.nan), E, "M must be finite"),
+    bad("cg-A-complex", lambda: cg(A=[[1j]]), T, "A must be an array of real numbers"),
+    bad("cg-rtol-zero", lambda: cg(rtol=0.0), E, "rtol must be > 0"),
+    bad("cg-targets-duplicate", lambda: cg(targets=[[1.0], [1.0]]), E, "targets must be distinct"),
+    bad("cg-split-sum", lambda: cg().mean_path([0.0], [2.0, 3.0], 0.5), E, "split must be non-negative and sum to 1"),
+    bad("cg-xbar0-shape", lambda: cg().mean_path([0.0, 1.0], [0.5, 0.5], 0.5), E, "xbar0 must have shape (1,)"),
+    bad("cg-t-negative", lambda: cg().gamma(-1.0), E, "t must lie in [0, T]"),
+    bad("cg-t-late", lambda: cg().gamma(2.0), E, "t must lie in [0, T]"),
+    bad("cg-t-nan", lambda: cg().gamma(np.nan), E, "t must lie in [0, T]"),
+    good("cg-gamma-terminal", lambda: cg().gamma(1.0), lambda G: close(G, [[20.0]], rtol=1e-8)),
+]
+
+CASES = CONSTRUCTOR + STEP + POPULATIONS + EQUILIBRIA + ORACLE + NONUNIFORM
 
 
 @params(CASES)
