@@ -192,6 +192,10 @@ class CollectiveChoiceDeviationEnv(gym.Env):
                  selection: int = 0, others=None, observation: str = "local", action_scale=None,
                  dtype=np.float32, render_mode: str | None = None, agent_types=None,
                  deviator_type: int | None = None, oracle: bool = True):
+        try:
+            x0_seed = as_seed(x0_seed)
+        except (TypeError, ValueError) as exc:
+            raise type(exc)(str(exc).replace("seed must", "x0_seed must", 1)) from None
         if render_mode is not None:
             raise ValueError(f"render_mode must be None (this env does not render), got {render_mode!r}")
         self.render_mode = None

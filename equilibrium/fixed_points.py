@@ -285,6 +285,8 @@ def _distribution(game, pop, tol, grid, starts, fine):
 
 def simplex_lattice(l: int, resolution: int) -> np.ndarray:
     """(P, l) all points of the simplex with coordinates in {0, 1/res, …, 1}."""
+    l = as_scalar(l, "l", low=1, integer=True)
+    resolution = as_scalar(resolution, "resolution", low=1, integer=True)
     pts = np.concatenate(list(_lattice_chunks(resolution, l, 10**6)))
     return pts / resolution
 

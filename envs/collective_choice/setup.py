@@ -15,6 +15,7 @@ from typing import NamedTuple
 import numpy as np
 
 from equilibrium import Empirical, Equilibrium, Gaussian, GaussianMixture
+from equilibrium._validation import _to_float
 from equilibrium.game import Game
 from equilibrium.nonuniform import NonuniformGame
 from equilibrium.presets import DEFAULT_PRESET
@@ -158,7 +159,10 @@ def check_dtype(dtype) -> np.dtype:
 
 def check_bound(value, m: int, name: str) -> np.ndarray:
     """(m,) float64 from a positive finite scalar or (m,) array (an action bound or scale)."""
-    bound = np.broadcast_to(np.asarray(value, dtype=np.float64), (m,)).copy()
+    arr = _to_float(value, name)
+    if arr.shape not in ((), (1,), (m,)):
+        raise ValueError(f"{name} must be positive and finite (scalar or ({m},)), got shape {arr.shape}")
+    bound = np.broadcast_to(arr, (m,)).copy()
     if not np.all(np.isfinite(bound)) or np.any(bound <= 0):
         raise ValueError(f"{name} must be positive and finite (scalar or ({m},)), got {value!r}")
     return bound

@@ -24,6 +24,7 @@ from equilibrium import (
     exploitability,
     interim_exploitability,
     interim_monte_carlo,
+    simplex_lattice,
 )
 
 from .corpus import bad, good, params, run
@@ -370,6 +371,9 @@ NONUNIFORM = [
     bad("cg-t-negative", lambda: cg().gamma(-1.0), E, "t must lie in [0, T]"),
     bad("cg-t-late", lambda: cg().gamma(2.0), E, "t must lie in [0, T]"),
     bad("cg-t-nan", lambda: cg().gamma(np.nan), E, "t must lie in [0, T]"),
+    bad("lattice-resolution-negative", lambda: simplex_lattice(3, -1), E, "resolution must be >= 1"),
+    bad("lattice-l-fraction", lambda: simplex_lattice(2.5, 4), E, "l must be an integer"),
+    good("lattice-points", lambda: simplex_lattice(3, 4), lambda p: p.shape == (15, 3) and close(p.sum(axis=1), 1.0)),
     good("cg-gamma-terminal", lambda: cg().gamma(1.0), lambda G: close(G, [[20.0]], rtol=1e-8)),
 ]
 
