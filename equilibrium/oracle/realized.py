@@ -120,7 +120,8 @@ def best_responses(game, eq=None, X0=None, *, trajectories=None, agents=None, ag
         eq_cost[sl] = game.cost(Xc, Uc, mean=xbar, agent_types=a[idx])
         if typed:
             V[sl], reg[sl], jT[sl], xb, ub = _sweep_types(game, gains, Xc, Uc, a[idx],
-                                                          lambda Xs: _others_mean(Xs, xbar, N), return_trajectories)
+                                                          lambda Xs, sel: _others_mean(Xs, xbar, N),
+                                                          return_trajectories)
             if return_trajectories:
                 Xb[:, sl], Ub[:, sl] = xb, ub
             continue
