@@ -85,7 +85,7 @@ from gymnasium.vector.utils import batch_space
 
 from equilibrium import Game
 from equilibrium._blas import single_threaded_blas
-from equilibrium._validation import _to_float, as_options, as_seed
+from equilibrium._validation import _to_float, as_options, as_seed, check_magnitude
 from equilibrium.oracle import deviator_best_responses
 from equilibrium.oracle.sweep import _closed_loop_affine
 
@@ -249,6 +249,8 @@ class DeviationVectorEnv(VectorEnv):
         if key not in options:
             return None
         v = np.asarray(options[key])
+        if v.dtype.kind not in "biuf":  # complex or text: refused, never cast
+            raise TypeError(f"options[{key!r}] must be an array of real numbers, got dtype {v.dtype}")
         if v.shape == shape[1:] and key != "deviator":
             v = np.broadcast_to(v, shape)
         elif key == "deviator" and v.ndim == 0:
@@ -282,6 +284,8 @@ class DeviationVectorEnv(VectorEnv):
                              "initial_states='resample'; build a new env for other fixed initial states")
         if X0_opt is not None and not np.all(np.isfinite(X0_opt)):
             raise ValueError("options['X0'] must be finite (no NaN or inf)")
+        if X0_opt is not None:
+            check_magnitude(X0_opt, "options['X0']")
         d = np.empty(B, dtype=np.int64)
         ar = np.arange(B)
         if self.initial_states == "fixed":
