@@ -36,6 +36,7 @@ from pettingzoo.utils import BaseParallelWrapper
 
 from equilibrium import Empirical
 from equilibrium.presets import preset as get_preset
+from equilibrium.presets_nonuniform import NONUNIFORM_PRESETS, nonuniform_preset
 
 from . import _sb3
 from .evaluation import mean_ci
@@ -95,6 +96,44 @@ class ScaledActions(BaseParallelWrapper):
     @property
     def possible_agents(self):
         return self.env.possible_agents
+
+
+class ResidualActions(ScaledActions):
+    """Residual form around a base population policy: u_i = b ⊙ clip(f_base(k, X, x̄)_i / b + ρ clip(a_i, −1, 1), −1, 1).
+
+    ``base``: a row-wise f(k, X, xbar) (physical units) evaluated on the env's current states, e.g.
+    :class:`~agents.population.ClosedLoopTracking` of the MFG policy; a = 0 reproduces it, so the
+    learner starts from that structure and learns a correction of at most ρ (in units of b).
+    """
+
+    def __init__(self, env, base, scale=None, residual_scale=0.3):
+        super().__init__(env, scale)
+        self.base = base
+        self.rho = float(residual_scale)
+        if not self.rho > 0:
+            raise ValueError(f"residual_scale must be > 0, got {residual_scale!r}")
+
+    def controls(self, k: int, X: np.ndarray, A: np.ndarray) -> np.ndarray:
+        """(N, m) physical controls of one population: states X (N, n), learner actions A (N, m)."""
+        B = np.asarray(self.base(k, X, X.mean(axis=0)), dtype=np.float64)
+        b = self.bound
+        return b * np.clip(B / b + self.rho * np.clip(np.asarray(A, dtype=np.float64), -1.0, 1.0), -1.0, 1.0)
+
+    @property
+    def array_form(self) -> dict:
+        """For an array-level adapter: the map (k, X, A) ↦ U of :meth:`controls`."""
+        return {"actions": self.controls}
+
+    def step(self, actions):
+        base = self.env.unwrapped
+        names = [a for a in base.possible_agents if a in actions]
+        pos = {a: i for i, a in enumerate(base.possible_agents)}
+        rows = [pos[a] for a in names]
+        X = np.asarray(base.states, dtype=np.float64)
+        A = np.zeros((X.shape[0], base.game.m))
+        A[rows] = np.stack([np.asarray(actions[a], dtype=np.float64) for a in names]) if names else 0.0
+        U = self.controls(base.core.k, X, A)
+        return self.env.step({a: U[i] for a, i in zip(names, rows, strict=True)})
 
 
 class SharedShaping(BaseParallelWrapper):
@@ -189,7 +228,9 @@ class SharedTask:
 
     Attributes:
         n_agents: N.
-        preset: a preset name of :mod:`equilibrium.presets`.
+        preset: a preset name of :mod:`equilibrium.presets`, or of :mod:`equilibrium.presets_nonuniform`
+            (section 5: the agents' types are redrawn at every reset with the game's weights and the
+            observation ends with the type one-hot; shaping must then be None).
         observation: "local" (x_i, τ) or "mean" (x_i, τ, x̄_k).
         steps: optional override of the preset's number of steps K.
         action_scale: physical size b of the learner's action a ∈ [−1, 1]^m (u = b a); None: the
@@ -198,6 +239,11 @@ class SharedTask:
             of paper_binary (their largest |u| component is ≈ 40).
         shaping: None, "no_social" or "mfg": potential-based reward shaping (:class:`SharedShaping`)
             with the q = 0 LQR cost-to-go or the equilibrium's (lowest social cost, of the population).
+        residual: None, or "mfg": the learner outputs a correction around the MFG law of P0's
+            lowest-cost equilibrium with the target re-chosen by cost-to-go (:class:`ResidualActions`
+            with :class:`~agents.population.ClosedLoopTracking`; uniform presets): a learner that
+            starts from the mean-field structure (it knows that equilibrium), not from scratch.
+        residual_scale: ρ of the residual form.
     """
 
     n_agents: int
@@ -206,6 +252,8 @@ class SharedTask:
     steps: int | None = None
     action_scale: float | None = 50.0
     shaping: str | None = "no_social"
+    residual: str | None = None
+    residual_scale: float = 0.3
 
     def __post_init__(self):
         if isinstance(self.n_agents, bool) or not isinstance(self.n_agents, int) or self.n_agents < 1:
@@ -214,14 +262,40 @@ class SharedTask:
             raise ValueError(f"shaping must be None, 'no_social' or 'mfg', got {self.shaping!r}")
         if self.observation not in ("local", "mean"):
             raise ValueError(f"observation must be 'local' or 'mean', got {self.observation!r}")
-        get_preset(self.preset)
+        if self.residual not in (None, "mfg"):
+            raise ValueError(f"residual must be None or 'mfg', got {self.residual!r}")
+        if self.residual is not None and self.nonuniform:
+            raise ValueError("residual='mfg' supports uniform presets only")
+        if self.nonuniform:
+            if self.shaping is not None:
+                raise ValueError(f"shaping must be None for a nonuniform preset ({self.preset!r}): the shaping "
+                                 f"potentials are uniform-game cost-to-go functions, got {self.shaping!r}")
+        else:
+            get_preset(self.preset)
+
+    @property
+    def nonuniform(self) -> bool:
+        """The preset is a nonuniform (section 5) one."""
+        return self.preset in NONUNIFORM_PRESETS
+
+    def _preset(self):
+        return nonuniform_preset(self.preset) if self.nonuniform else get_preset(self.preset)
 
     def game(self):
-        p = get_preset(self.preset)
+        p = self._preset()
         return p.game() if self.steps is None else p.game(steps=self.steps)
 
     def population(self):
-        return get_preset(self.preset).population()
+        return self._preset().population()
+
+    def residual_base(self):
+        """The base population policy of the residual form (None without residual)."""
+        if self.residual is None:
+            return None
+        from .policies import MFGPolicy
+        from .population import ClosedLoopTracking
+
+        return ClosedLoopTracking(MFGPolicy(self.game().fixed_points(self.population())[0]))
 
     def make_env(self, scaled: bool = True, **kw):
         """The ParallelEnv (float32 observations); for training (``scaled``): actions in [−1, 1] and
@@ -231,11 +305,16 @@ class SharedTask:
         from .policies import MFGPolicy, NoSocialPolicy
 
         game = self.game()
+        if self.nonuniform:
+            kw.setdefault("agent_types", "sample")
         env = collective_choice_v0.parallel_env(n_agents=self.n_agents, game=game,
                                                 population=self.population(), observation=self.observation, **kw)
         if not scaled:
             return env
-        env = ScaledActions(env, self.action_scale)
+        if self.residual is None:
+            env = ScaledActions(env, self.action_scale)
+        else:
+            env = ResidualActions(env, self.residual_base(), self.action_scale, self.residual_scale)
         if self.shaping == "no_social":
             env = SharedShaping(env, NoSocialPolicy(game))
         elif self.shaping == "mfg":
@@ -282,18 +361,26 @@ def make_shared_vec_env(task: SharedTask, n_envs: int = 1, seed: int | None = No
 class SharedPolicy(Policy):
     """The learned shared policy as a :class:`Policy`: obs → VecNormalize stats → PPO mean → b · a."""
 
-    def __init__(self, game, model, vecnorm, observation: str, bound):
-        layout = ObservationLayout.for_mode(observation, game.n, game.l, game.steps)
+    def __init__(self, game, model, vecnorm, observation: str, bound, base=None, residual_scale=1.0):
+        from .policies import _one_hot_types
+
+        layout = ObservationLayout.for_mode(observation, game.n, game.l, game.steps, n_types=_one_hot_types(game))
         super().__init__(game, layout=layout)
         self.model = model
         self.vecnorm = vecnorm
         self.observation = observation
         self.bound = np.asarray(bound, dtype=np.float64)
+        self.base, self.rho = base, float(residual_scale)
 
     def act(self, obs) -> np.ndarray:
         a, _ = self.model.predict(_sb3.normalize_obs(self.vecnorm, np.asarray(obs, dtype=np.float32)),
                                   deterministic=True)
-        return self.bound * np.clip(np.asarray(a, dtype=np.float64), -1.0, 1.0)
+        a = np.clip(np.asarray(a, dtype=np.float64), -1.0, 1.0)
+        if self.base is None:
+            return self.bound * a
+        k, X, _ = self.layout.decode(obs)
+        B = np.asarray(self.base(int(k[0]), X, X.mean(axis=0)), dtype=np.float64)
+        return self.bound * np.clip(B / self.bound + self.rho * a, -1.0, 1.0)
 
     def control(self, k, X, *, agent_types=None) -> np.ndarray:
         X = np.asarray(X, dtype=np.float64)
@@ -312,65 +399,92 @@ class SharedLearner:
     wall_time: float
     profile: str
     extra: dict = field(default_factory=dict)
+    algo: str = "ppo"
 
     def policy(self, env=None) -> SharedPolicy:
         base = (env or self.task.make_env(scaled=False)).unwrapped
         scale = base.action_bound if self.task.action_scale is None else self.task.action_scale
-        return SharedPolicy(base.game, self.model, self.vecnorm, self.task.observation, scale)
+        return SharedPolicy(base.game, self.model, self.vecnorm, self.task.observation, scale,
+                            base=self.task.residual_base(), residual_scale=self.task.residual_scale)
+
+    def population_policy(self, agent_types=None, env=None):
+        """The shared policy as the numpy population policy f(k, X, xbar) of
+        :mod:`equilibrium.oracle.policy` (:class:`~agents.population.SB3PopulationPolicy`); a nonuniform
+        task needs the agents' ``agent_types`` (N,) for the type one-hot."""
+        from .population import SB3PopulationPolicy
+
+        pol = self.policy(env)
+        if pol.layout.n_types and agent_types is None:
+            raise ValueError(f"agent_types (N,) is required: the observation of {self.task.preset!r} ends with a "
+                             f"one-hot of {pol.layout.n_types} types")
+        return SB3PopulationPolicy(self.model, self.vecnorm, pol.layout, pol.bound, agent_types=agent_types,
+                                   base=pol.base, residual_scale=pol.rho)
 
     def save(self, path) -> Path:
         """Write ``model.zip``, ``vecnormalize.pkl`` and ``meta.json`` into the directory ``path``."""
         meta = {"kind": "shared", "task": asdict(self.task), "seed": self.seed, "timesteps": self.timesteps,
-                "wall_time": self.wall_time, "profile": self.profile, "extra": self.extra}
+                "wall_time": self.wall_time, "profile": self.profile, "extra": self.extra, "algo": self.algo}
         return _sb3.save_learner(path, self.model, self.vecnorm, meta)
 
     @classmethod
     def load(cls, path) -> SharedLearner:
-        from stable_baselines3 import PPO
-
         _sb3.configure_torch(1)
         path = Path(path)
         meta = _sb3.read_meta(path, "shared")
         task = SharedTask(**meta["task"])
         vecnorm = _sb3.load_vecnormalize(path, lambda: make_shared_vec_env(task, normalize=False))
-        model = PPO.load(path / "model.zip", device="cpu")
+        algo = meta.get("algo", "ppo")
+        model = _sb3.algorithm_class(algo).load(path / "model.zip", device="cpu")
         return cls(task=task, model=model, vecnorm=vecnorm, seed=meta["seed"], timesteps=meta["timesteps"],
-                   wall_time=meta["wall_time"], profile=meta["profile"], extra=meta.get("extra", {}))
+                   wall_time=meta["wall_time"], profile=meta["profile"], extra=meta.get("extra", {}), algo=algo)
 
 
-def train_shared(task: SharedTask, profile: str | TrainingProfile = "quick", seed: int = 0, *,
+SHARED_ALGOS = ("ppo", "sac")
+
+
+def train_shared(task: SharedTask, profile: str | TrainingProfile = "quick", seed: int = 0, *, algo: str = "ppo",
                  timesteps: int | None = None, tensorboard_log: str | None = None, progress_bar: bool = False,
-                 verbose: int = 0, torch_threads: int = 1) -> SharedLearner:
-    """Train one PPO policy shared by all N agents (module docstring).
+                 verbose: int = 0, torch_threads: int = 1, callback=None) -> SharedLearner:
+    """Train one policy shared by all N agents (module docstring).
+
+    ``algo="ppo"``: IPPO-style parameter sharing (each agent's experience is an independent PPO
+    sample of the one policy; the critic sees the agent's own observation). ``algo="sac"``: shared
+    SAC, one replay buffer filled by every agent (off-policy; the profile's ``sac`` hyperparameters
+    of the deviators, with ``gradient_steps`` per vector step).
 
     Args:
         task: the :class:`SharedTask`.
         profile: a :class:`TrainingProfile` or its name; uses ``shared_timesteps``, ``shared_n_envs``,
-            ``shared_kwargs``.
-        seed: seeds PPO (torch, numpy) and the envs' initial-state draws.
+            ``shared_kwargs`` (PPO) or ``algo_kwargs["sac"]`` (SAC).
+        seed: seeds the learner (torch, numpy) and the envs' initial-state draws.
+        algo: "ppo" or "sac".
         timesteps: override of the budget (agent-steps: each env step of the N-agent game counts N).
         tensorboard_log: directory for TensorBoard (None: off; ignored with a warning if not installed).
         progress_bar: show SB3's progress bar (needs tqdm and rich; else ignored with a warning).
+        callback: an optional SB3 callback (e.g. for learning curves).
     """
-    from stable_baselines3 import PPO
-
+    algo = str(algo).lower()
+    if algo not in SHARED_ALGOS:
+        raise ValueError(f"algo must be one of {SHARED_ALGOS}, got {algo!r}")
+    cls = _sb3.algorithm_class(algo)
     prof = get_profile(profile)
     _sb3.configure_torch(torch_threads)
-    kw = dict(prof.shared_kwargs)
+    kw = dict(prof.shared_kwargs) if algo == "ppo" else prof.kwargs("sac")
+    kw.pop("noise_std", None)
     kw["policy_kwargs"] = dict(kw.get("policy_kwargs", {}))
     gamma = kw.get("gamma", 1.0)
     venv = make_shared_vec_env(task, prof.shared_n_envs, seed=seed, gamma=gamma)
     total = int(prof.shared_timesteps if timesteps is None else timesteps)
-    model = PPO("MlpPolicy", venv, seed=seed, verbose=verbose, device="cpu",
+    model = cls("MlpPolicy", venv, seed=seed, verbose=verbose, device="cpu",
                 tensorboard_log=_sb3.tensorboard_log_dir(tensorboard_log), **kw)
     t0 = time.perf_counter()
     model.learn(total_timesteps=total, progress_bar=_sb3.progress_bar_enabled(progress_bar),
-                tb_log_name=f"shared_ppo_N{task.n_agents}_s{seed}")
+                tb_log_name=f"shared_{algo}_N{task.n_agents}_s{seed}", callback=callback)
     wall = time.perf_counter() - t0
     venv.training = False
     venv.norm_reward = False
     return SharedLearner(task=task, model=model, vecnorm=venv, seed=seed, timesteps=int(model.num_timesteps),
-                         wall_time=wall, profile=prof.name)
+                         wall_time=wall, profile=prof.name, algo=algo)
 
 
 @dataclass(frozen=True)

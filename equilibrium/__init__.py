@@ -9,24 +9,32 @@ from . import _packages  # noqa: F401  (checks that the four top-level packages 
 from .basins import BasinCoefficients
 from .binary import BinaryAnalysis, binary_analysis
 from .continuous import ContinuousGame
+from .fictitious_play import FictitiousPlayResult, fictitious_play
 from .fixed_points import NoFixedPointError, fixed_points, simplex_lattice
 from .game import Game, UncontrollableWarning, controllability_rank, zoh
 from .nonuniform import AgentType, NonuniformEquilibrium, NonuniformGame
 from .oracle import (
+    AffineFeedbackPolicy,
     DeviationGains,
+    ExpectedPolicyExploitability,
     ExploitabilityResult,
     InterimEstimate,
+    PolicyExploitability,
     best_responses,
     deviation_gains,
+    expected_policy_exploitability,
     exploitability,
     interim_exploitability,
     interim_monte_carlo,
+    policy_best_responses,
+    policy_rollout,
 )
 from .populations import Empirical, Gaussian, GaussianMixture
 from .result import Equilibria, Equilibrium
 from .riccati import MeanPathMap, RiccatiGains, TrackingSolution
 
 __all__ = [
+    "AffineFeedbackPolicy",
     "AgentType",
     "BasinCoefficients",
     "BinaryAnalysis",
@@ -35,7 +43,9 @@ __all__ = [
     "Empirical",
     "Equilibria",
     "Equilibrium",
+    "ExpectedPolicyExploitability",
     "ExploitabilityResult",
+    "FictitiousPlayResult",
     "Game",
     "Gaussian",
     "GaussianMixture",
@@ -44,6 +54,7 @@ __all__ = [
     "NoFixedPointError",
     "NonuniformEquilibrium",
     "NonuniformGame",
+    "PolicyExploitability",
     "RiccatiGains",
     "TrackingSolution",
     "UncontrollableWarning",
@@ -51,10 +62,14 @@ __all__ = [
     "binary_analysis",
     "controllability_rank",
     "deviation_gains",
+    "expected_policy_exploitability",
     "exploitability",
+    "fictitious_play",
     "fixed_points",
     "interim_exploitability",
     "interim_monte_carlo",
+    "policy_best_responses",
+    "policy_rollout",
     "simplex_lattice",
     "zoh",
 ]
