@@ -41,6 +41,25 @@ def check_magnitude(arr: np.ndarray, name: str) -> None:
                          f"would overflow float64), got an entry of magnitude {big:.3g}")
 
 
+def as_float_view(value, name: str, ndim: int) -> np.ndarray:
+    """``value`` as a float64 array without a copy when it already is one (hot paths: one step of the
+    dynamics), finite and of magnitude at most :data:`MAX_MAGNITUDE`; the same errors as
+    :func:`as_float_array` with ``bounded=True``, in two reductions (min and max) and no temporary."""
+    try:
+        arr = np.asarray(value)
+    except (TypeError, ValueError) as exc:
+        raise TypeError(f"{name} must be an array of real numbers, got {type(value).__name__}") from exc
+    if arr.dtype != np.float64:
+        arr = _to_float(arr, name)
+    if arr.ndim != ndim:
+        raise ValueError(f"{name} must be {ndim}-dimensional, got shape {arr.shape}")
+    if arr.size and not (-MAX_MAGNITUDE <= arr.min() and arr.max() <= MAX_MAGNITUDE):  # NaN fails both
+        if not np.all(np.isfinite(arr)):
+            raise ValueError(f"{name} must be finite (no NaN or inf), got {_show(arr)}")
+        check_magnitude(arr, name)
+    return arr
+
+
 def _to_float(value, name: str) -> np.ndarray:
     """``value`` as a new float64 array; a TypeError naming ``name`` if it is not an array of real
     numbers (complex, strings, None, ragged nesting), never a silent cast."""

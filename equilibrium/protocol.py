@@ -27,7 +27,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ._validation import as_float_array, as_states
+from ._validation import as_float_array, as_float_view, as_states
 
 __all__ = ["GameMismatchError", "GameProtocol", "TimeGrid", "TypeArrays", "TypedTracking", "check_same_game"]
 
@@ -182,8 +182,10 @@ class GameProtocol(TimeGrid):
 
     def _check_step(self, X, U) -> tuple[np.ndarray, np.ndarray]:
         """The arguments of ``step``: X (N, n) states, U (N, m) controls, finite and bounded."""
-        X = as_states(X, "X", self.n)
-        U = as_float_array(U, "U", ndim=2, bounded=True)
+        X = as_float_view(X, "X", 2)
+        if X.shape[1] != self.n:
+            raise ValueError(f"X must have shape (N, {self.n}), got {X.shape}")
+        U = as_float_view(U, "U", 2)
         if U.shape != (X.shape[0], self.m):
             raise ValueError(f"U must have shape ({X.shape[0]}, {self.m}) (one control per row of X), got {U.shape}")
         return X, U
