@@ -20,13 +20,14 @@ rewards and infos as the single env :class:`envs.deviation.CollectiveChoiceDevia
 The other N − 1 agents of an episode play fixed laws that react only to their own states (the
 equilibrium's u = −K_k x − k_k^c, eq:ctr; per type u = −K_{j,k}^θ x − f_{j,k}^θ, eq:ctrinit), so they
 enter the deviator's problem only through their sum S_k = Σ_{j≠d} x_{j,k}, and each of them is affine in
-its initial state, x_{j,k} = Φ_k x_{j,0} + g^{c_j}_k (Φ per type and basin in a NonuniformGame). At every
-(auto)reset the sums of all B episodes are computed in one pass,
+its initial state, x_{j,k} = Φ_c^θ(k) x_{j,0} + o_c^θ(k) for an agent of type θ in basin c (one type in a
+uniform Game: Φ_k x_{j,0} + g^c_k). At every (auto)reset the sums of all B episodes are computed in one pass
+(:func:`equilibrium.oracle.population_sum_paths`),
 
-    Σ_j x_{j,k} = Φ_k Σ_j x_{j,0} + Σ_c n_c g^c_k        (n_c: agents of the episode in basin c),
+    Σ_j x_{j,k} = Σ_{(θ, c)} [Φ_c^θ(k) Σ_{j ∈ (θ, c)} x_{j,0} + n_{θc} o_c^θ(k)]   (n_{θc}: agents in the cell),
 
-from the B × N initial states and their basins only: O(B N n) work and memory at reset, O(B K n) kept,
-never a (K, B, N, n) trajectory. The deviator's own equilibrium path (its paired ``equilibrium_cost``,
+from the B × N initial states, their types and basins only: O(B N n) work and memory at reset, O(B K n)
+kept, never a (K, B, N, n) trajectory. The deviator's own equilibrium path (its paired ``equilibrium_cost``,
 the oracle's input) is one rollout of B states. Each step is then O(B (n + m)) array arithmetic: the
 realized mean x̄_k = (S_k + x_{d,k}) / N, the costs and the transition from the single-env simulator
 :class:`envs.collective_choice.CollectiveChoiceCore` (here with B rows, one deviator per episode: the
@@ -83,59 +84,13 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from equilibrium import Game
 from equilibrium._blas import single_threaded_blas
-from equilibrium.oracle import deviator_best_responses
-from equilibrium.oracle.sweep import _closed_loop_affine
+from equilibrium.oracle import deviator_best_responses, population_sum_paths
 
 from .collective_choice.core import CollectiveChoiceCore
 from .deviation import CollectiveChoiceDeviationEnv, fill_observations
 
 __all__ = ["DeviationVectorEnv", "population_sum_paths"]
-
-
-def population_sum_paths(eq, X0: np.ndarray, choice: np.ndarray, agent_types: np.ndarray | None = None,
-                         affine=None) -> np.ndarray:
-    """(K+1, B, n) Σ_i x_{i,k} over the N agents of each of B episodes, every agent playing ``eq``'s laws.
-
-    Closed form (module docstring): x_{i,k} = Φ_k x_{i,0} + g^{c_i}_k (uniform game; per type θ and basin
-    c in a NonuniformGame, Φ_c^θ(k) and the offsets o_c^θ(k)), summed per episode from Σ x_{i,0} and the
-    counts of each basin (type × basin cell): O(B N n + B K n (n + l T)) work, no trajectory.
-
-    Args:
-        eq: an :class:`~equilibrium.Equilibrium` or ``NonuniformEquilibrium``.
-        X0: (B, N, n) initial states; choice: (B, N) basins; agent_types: (B, N) types (NonuniformGame).
-        affine: optional precomputed (Φ, g) of :func:`_affine_maps` (they depend only on ``eq``).
-    """
-    game = eq.game
-    B, _, n = X0.shape
-    Phi, g = _affine_maps(eq) if affine is None else affine
-    cells = g.shape[0]  # l (uniform) or types × l
-    cell = choice if agent_types is None else agent_types * game.l + choice
-    flat = (np.arange(B)[:, None] * cells + cell).ravel()
-    counts = np.bincount(flat, minlength=B * cells).reshape(B, cells).astype(np.float64)
-    K1 = g.shape[1]
-    # Σ_c n_c g^c_k as one (B, cells) @ (cells, (K+1) n) product, then (K+1, B, n)
-    out = np.ascontiguousarray((counts @ g.reshape(cells, K1 * n)).reshape(B, K1, n).transpose(1, 0, 2))
-    if agent_types is None:
-        out += np.matmul(X0.sum(axis=1)[None], np.swapaxes(Phi, 1, 2))  # Φ_k Σ_i x_{i,0}
-        return out
-    S0 = np.stack([np.bincount(flat, weights=X0[..., i].ravel(), minlength=B * cells) for i in range(n)],
-                  axis=-1).reshape(B, cells, n)  # loop over the n state coordinates
-    out += np.einsum("ckij,bcj->kbi", Phi, S0)
-    return out
-
-
-def _affine_maps(eq):
-    """(Φ, g): Φ (K+1, n, n) uniform or (cells, K+1, n, n) per (type, basin) cell; g (cells, K+1, n)."""
-    game = eq.game
-    if np.ndim(game.Ad) == 3:
-        T, l, K1, n = game.n_types, game.l, game.steps + 1, game.n
-        Phi = game.closed_loop_transitions.reshape(T * l, K1, n, n)
-        off = game.coefficients(eq.mean_path).offsets.reshape(T * l, K1, n)
-        return Phi, off
-    Phi, g = _closed_loop_affine(game, eq)
-    return Phi, np.ascontiguousarray(np.swapaxes(g, 0, 1))
 
 
 def _oracle_keys(res, rows=None) -> dict[str, np.ndarray]:
@@ -195,15 +150,10 @@ class DeviationVectorEnv(VectorEnv):
                      "agent_types", "fixed_deviator_type"):
             setattr(self, name, getattr(single, name))
         game = self.game
-        # Batched arithmetic is the same for every game; a uniform Game (one type) takes the paths without
-        # (B, N) type arrays, which it does not need (the one uniform/nonuniform switch of this module).
-        self.nonuniform = not isinstance(game, Game)
+        # every game follows equilibrium.protocol: a uniform Game is the one-type game (all types 0)
         self._slices = single._slices
         self._K, self._n, self._m = game.steps, game.n, game.m
-        self.core = (CollectiveChoiceCore(game, B, agent_types=np.zeros(B, dtype=np.intp), check=False)
-                     if self.nonuniform else CollectiveChoiceCore(game, B, check=False))
-        self._affine = _affine_maps(self.equilibrium) if self.others is None and self.initial_states == "resample" \
-            else None
+        self.core = CollectiveChoiceCore(game, B, agent_types=np.zeros(B, dtype=np.intp), check=False)
         self._rngs: list[np.random.Generator | None] = [None] * B
         self._X0 = (np.empty((B, self.n_agents, self._n)) if self.initial_states == "resample" else None)
         self._ep: dict[str, Any] | None = None
@@ -234,7 +184,7 @@ class DeviationVectorEnv(VectorEnv):
         """Start B new episodes; returns (observations (B, d), info dict of arrays)."""
         self._seed(seed)
         options = {} if options is None else dict(options)
-        allowed = ("deviator", "X0", "agent_types") if self.nonuniform else ("deviator", "X0")
+        allowed = ("deviator", "X0", "agent_types")  # the single env's options
         unknown = set(options) - set(allowed)
         if unknown:
             raise ValueError(f"unknown reset option(s) {sorted(unknown)}; allowed: "
@@ -287,7 +237,7 @@ class DeviationVectorEnv(VectorEnv):
             for b in range(B):  # loop over episode slots: one draw from each slot's generator
                 db = None if dev_opt is None else int(dv[b])
                 d[b] = single._pick_deviator(db, types_fixed, False, self._rngs[b])
-            types_d = None if types_fixed is None else types_fixed[d]
+            types_d = types_fixed[d]
             Xd, Ud = X[:, d], U[:, d]
             others_sum = total[:, None, :] - Xd
             X0d = X[0, d]
@@ -297,46 +247,39 @@ class DeviationVectorEnv(VectorEnv):
             types_all = None
         else:
             X0 = self._X0
-            types_all = np.empty((B, N), dtype=np.int64) if self.nonuniform else None
+            types_all = np.empty((B, N), dtype=np.int64)
             for b in range(B):  # loop over episode slots: the single env's draws, from each slot's generator
                 db = None if dev_opt is None else int(dv[b])
                 tb = self.agent_types if types_opt is None else game.check_agent_types(types_opt[b], N)
-                d[b], X0[b], tb = single.draw_episode(self._rngs[b], db, tb, None if X0_opt is None else X0_opt[b])
-                if types_all is not None:
-                    types_all[b] = tb
+                d[b], X0[b], types_all[b] = single.draw_episode(self._rngs[b], db, tb,
+                                                                None if X0_opt is None else X0_opt[b])
             X0d = X0[ar, d]
-            types_d = None if types_all is None else types_all[ar, d]
-            tkw = {} if types_all is None else {"agent_types": types_d}
+            types_d = types_all[ar, d]
             if self.others is None:
-                flatX = X0.reshape(B * N, n)
-                choice = (eq.choice(flatX) if types_all is None
-                          else eq.choice(flatX, agent_types=types_all.ravel())).reshape(B, N)
-                total = population_sum_paths(eq, X0, choice, types_all, self._affine)
-                Xd, Ud = eq.rollout(X0d, choice=choice[ar, d], **tkw)
+                choice = eq.choice(X0.reshape(B * N, n), agent_types=types_all.ravel()).reshape(B, N)
+                total = population_sum_paths(eq, X0, choice=choice, agent_types=types_all)
+                Xd, Ud = eq.rollout(X0d, choice=choice[ar, d], agent_types=types_d)
                 others_sum = total - Xd
             else:
                 others_sum = np.empty((K + 1, B, n))
                 Xd = np.empty((K + 1, B, n))
                 Ud = np.empty((K, B, self._m))
                 for b in range(B):  # loop over episodes: a general policy is rolled out per episode
-                    Xb, Ub = single._population_trajectories(X0[b], None if types_all is None else types_all[b])
+                    Xb, Ub = single._population_trajectories(X0[b], types_all[b])
                     others_sum[:, b] = Xb.sum(axis=1) - Xb[:, d[b]]
                     Xd[:, b], Ud[:, b] = Xb[:, d[b]], Ub[:, d[b]]
             z0 = (X0.sum(axis=1) - X0d) / (N - 1)
             if self.oracle:
-                r = deviator_best_responses(game, Xd, Ud, others_sum, N, **tkw)
+                r = deviator_best_responses(game, Xd, Ud, others_sum, N, agent_types=types_d)
                 eq_cost, br = r.equilibrium_cost, _oracle_keys(r)
             else:  # J_d of the joint trajectory against its own episode's mean (Game.cost)
-                eq_cost = game.cost(Xd, Ud, mean=(others_sum + Xd) / N, **tkw)
+                eq_cost = game.cost(Xd, Ud, mean=(others_sum + Xd) / N, agent_types=types_d)
                 br = None
-        if self.nonuniform:
-            self.core.set_agent_types(types_d)
+        self.core.set_agent_types(types_d)
         if self.others is not None:
             eq_target = self.core.nearest_target(Xd[-1])
-        elif self.nonuniform:
-            eq_target = eq.choice(X0d, agent_types=types_d)
         else:
-            eq_target = eq.choice(X0d)
+            eq_target = eq.choice(X0d, agent_types=types_d)
         self._ep = {"deviator": d, "others_sum": others_sum, "z0": z0, "equilibrium_target": eq_target,
                     "equilibrium_cost": np.asarray(eq_cost, dtype=np.float64), "types_d": types_d, "Ud": Ud,
                     "Xd": Xd, "types": types_all, "br": br, "br_controls": None}
@@ -417,7 +360,7 @@ class DeviationVectorEnv(VectorEnv):
                 "equilibrium_cost": ep["equilibrium_cost"].copy()}
         if ep["br"] is not None:
             info.update({k: v.copy() for k, v in ep["br"].items()})
-        info["deviator_type"] = (np.zeros(B, dtype=int) if ep["types_d"] is None else ep["types_d"].astype(int))
+        info["deviator_type"] = ep["types_d"].astype(int)
         if final:
             gain = ep["equilibrium_cost"] - self._cost
             info["deviator_cost"] = self._cost.copy()
@@ -453,8 +396,7 @@ class DeviationVectorEnv(VectorEnv):
     @property
     def deviator_type(self) -> np.ndarray:
         """(B,) the deviators' types (zeros in a uniform game)."""
-        t = self._require()["types_d"]
-        return np.zeros(self.num_envs, dtype=np.int64) if t is None else t.copy()
+        return self._require()["types_d"].astype(np.int64)
 
     @property
     def episode_initial_states(self) -> np.ndarray:
@@ -469,10 +411,8 @@ class DeviationVectorEnv(VectorEnv):
 
     @property
     def episode_types(self) -> np.ndarray | None:
-        """(B, N) the agents' types of each episode (NonuniformGame), else None."""
+        """(B, N) the agents' types of each episode (all 0 in a one-type game)."""
         ep = self._require()
-        if not self.nonuniform:
-            return None
         if ep["types"] is None:
             return np.broadcast_to(self.agent_types, (self.num_envs, self.n_agents))
         return ep["types"].copy()
@@ -503,8 +443,7 @@ class DeviationVectorEnv(VectorEnv):
                                  f"[0, {self.game.l}), got {target!r}")
         if self.others is None or target is not None:
             j = ep["equilibrium_target"] if target is None else t
-            kw = {"agent_types": ep["types_d"]} if self.nonuniform else {}
-            u = self.equilibrium.control(k, self._x, choice=j, **kw)
+            u = self.equilibrium.control(k, self._x, choice=j, agent_types=ep["types_d"])
         else:
             u = ep["Ud"][k]
         return u / self.action_scale
@@ -514,9 +453,8 @@ class DeviationVectorEnv(VectorEnv):
         [−1, 1] (computed on first call per episode, even with ``oracle=False``)."""
         ep = self._require()
         if ep["br_controls"] is None:
-            kw = {"agent_types": ep["types_d"]} if self.nonuniform else {}
             r = deviator_best_responses(self.game, ep["Xd"], ep["Ud"], ep["others_sum"], self.n_agents,
-                                        return_trajectories=True, **kw)
+                                        agent_types=ep["types_d"], return_trajectories=True)
             ep["br_controls"] = r.best_response_controls / self.action_scale
         return ep["br_controls"].copy()
 
@@ -530,8 +468,7 @@ class DeviationVectorEnv(VectorEnv):
             if self.initial_states == "fixed":
                 X = self.single_env.fixed_episode_data()[0]
             else:
-                types = None if ep["types"] is None else ep["types"][0]
-                X = self.single_env._population_trajectories(self._X0[0], types)[0]
+                X = self.single_env._population_trajectories(self._X0[0], ep["types"][0])[0]
             self._render_episode = X
         return self.single_env.render_frame(self._render_episode, int(ep["deviator"][0]),
                                             self._hist0[: self._k + 1])

@@ -124,6 +124,12 @@ class NonuniformEquilibrium(Equilibrium):
     def _coef(self) -> PathCoefficients:
         return self.game.coefficients(self.mean_path)
 
+    @property
+    def closed_loop_affine(self) -> tuple[np.ndarray, np.ndarray]:
+        """(Φ (T, l, K+1, n, n), o (T, l, K+1, n)): x_k = Φ_j^θ(k) x_0 + o_j^θ(k; x̂) for an agent of type θ
+        in basin j (``game.closed_loop_transitions`` and the offsets of ``game.coefficients``)."""
+        return self.game.closed_loop_transitions, self._coef.offsets
+
     def cost_to_go(self, X0, *, agent_types=None) -> np.ndarray:
         """(N, l) V_j^{θ_i}(x_i) = ½xᵀΓ_{j,0}^θx + β_{j,0}^θᵀx + δ_{j,0}^θ."""
         X0 = self.game._check_states(X0)

@@ -70,6 +70,29 @@ class Equilibrium:
                              gain=np.broadcast_to(G.K[None, :, None], (1, K, l, m, n)), beta=tr.beta[None],
                              delta=tr.delta[None], feedforward=tr.feedforward[None])
 
+    @cached_property
+    def closed_loop_affine(self) -> tuple[np.ndarray, np.ndarray]:
+        """(Φ (T, l, K+1, n, n), o (T, l, K+1, n)), read-only: an agent of type θ in basin j playing the
+        equilibrium's law from x_0 is at x_k = Φ_j^θ(k) x_0 + o_j^θ(k) (:mod:`equilibrium.protocol`).
+
+        One type here: x_{k+1} = Acl_k x_k − Bd k_k^j (eq:ctr), so Φ(k) = Acl_{k−1} ⋯ Acl_0 is the same
+        for every target (broadcast over j, no copy) and o_j(k) = g^j_k with g^j_0 = 0.
+        """
+        game = self.game
+        K, n, l = game.steps, game.n, game.l
+        G = game.gains
+        ff = self.tracking.feedforward
+        Phi = np.empty((K + 1, n, n))
+        g = np.empty((K + 1, l, n))
+        Phi[0], g[0] = np.eye(n), 0.0
+        for k in range(K):
+            Phi[k + 1] = G.Acl[k] @ Phi[k]
+            g[k + 1] = g[k] @ G.Acl[k].T - ff[k] @ game.Bd.T
+        off = np.ascontiguousarray(np.swapaxes(g, 0, 1))[None]
+        Phi.setflags(write=False)
+        off.setflags(write=False)
+        return np.broadcast_to(Phi, (1, l, K + 1, n, n)), off
+
     def choice(self, X0, *, agent_types=None) -> np.ndarray:
         """(N,) index of the target each initial state picks when tracking x̂ (ties → lowest)."""
         X0 = self.game._check_states(X0)

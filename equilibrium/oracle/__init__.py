@@ -81,7 +81,7 @@ Scope and exactness
   of the closed form.
 """
 
-from .episodes import deviator_best_responses
+from .episodes import deviator_best_responses, population_sum_paths
 from .gains import DeviationGains, deviation_gains
 from .interim import interim_exploitability
 from .monte_carlo import InterimEstimate, interim_monte_carlo
@@ -98,4 +98,5 @@ __all__ = [
     "exploitability",
     "interim_exploitability",
     "interim_monte_carlo",
+    "population_sum_paths",
 ]

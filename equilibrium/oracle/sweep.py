@@ -221,15 +221,7 @@ def _sweep_types(game, groups, X: np.ndarray, U: np.ndarray, a: np.ndarray, z_fo
 
 
 def _closed_loop_affine(game, eq):
-    """Φ (K+1, n, n), g (K+1, l, n): an agent playing eq's laws from x_0 with target j is at
-    x_k = Φ_k x_0 + g^j_k (x_{k+1} = Acl_k x_k − Bd k_k^j, eq:ctr)."""
-    K, n, l = game.steps, game.n, game.l
-    G = game.gains
-    ff = eq.tracking.feedforward
-    Phi = np.empty((K + 1, n, n))
-    g = np.empty((K + 1, l, n))
-    Phi[0], g[0] = np.eye(n), 0.0
-    for k in range(K):
-        Phi[k + 1] = G.Acl[k] @ Phi[k]
-        g[k + 1] = g[k] @ G.Acl[k].T - ff[k] @ game.Bd.T
-    return Phi, g
+    """Φ (K+1, n, n), g (K+1, l, n) of a uniform equilibrium: x_k = Φ_k x_0 + g^j_k (views of
+    ``eq.closed_loop_affine``, eq:ctr)."""
+    Phi, off = eq.closed_loop_affine
+    return Phi[0, 0], np.swapaxes(off[0], 0, 1)

@@ -11,8 +11,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from envs.deviation_vector import population_sum_paths
-from equilibrium.oracle import best_responses, deviator_best_responses
+from equilibrium.oracle import best_responses, deviator_best_responses, population_sum_paths
 from equilibrium.presets import preset
 from equilibrium.presets_nonuniform import nonuniform_preset
 
@@ -82,7 +81,7 @@ def test_population_sums_in_closed_form(nonuniform):
     C, N, n = X0.shape
     flat = X0.reshape(C * N, n)
     choice = (eq.choice(flat) if types is None else eq.choice(flat, agent_types=types.ravel())).reshape(C, N)
-    got = population_sum_paths(eq, X0, choice, types)
+    got = population_sum_paths(eq, X0, choice=choice, agent_types=types)
     for c in range(C):
         X, _ = eq.rollout(X0[c]) if types is None else eq.rollout(X0[c], agent_types=types[c])
         ref = X.sum(axis=1)
