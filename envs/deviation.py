@@ -18,7 +18,7 @@ from equilibrium import Empirical, Equilibrium, Game, NonuniformGame, best_respo
 from .collective_choice.bounds import control_bound
 from .collective_choice.core import CollectiveChoiceCore, TypeTable
 from .collective_choice.observations import LAYOUTS, field_slices, observation_bounds
-from .collective_choice.setup import agent_types_for, check_bound, check_dtype, resolve_setup, solve_equilibria
+from .collective_choice.setup import agent_types_for, check_bound, check_dtype, resolve_setup
 
 __all__ = ["ENV_ID", "MODES", "CollectiveChoiceDeviationEnv"]
 
@@ -265,24 +265,26 @@ class CollectiveChoiceDeviationEnv(gym.Env):
                              "an Empirical population has fixed initial states")
         if initial_states == "resample" and X0 is not None:
             raise ValueError("X0 is only used with initial_states='fixed'")
+        def types_of(inputs):  # section 5; None: drawn at every reset
+            N = inputs.n_agents
+            if deviator is not None and (isinstance(deviator, bool) or not isinstance(deviator, int | np.integer)
+                                         or not 0 <= deviator < N):
+                raise ValueError(f"deviator must be None or an integer in [0, {N}), got {deviator!r}")
+            if deviator_type is not None:
+                inputs.game.check_type_index(deviator_type)
+            draw = None
+            if inputs.X0 is not None:  # fixed types, drawn once from the weights (independent of X0)
+                def draw(g, n):
+                    return np.random.default_rng([x0_seed, 1]).choice(g.n_types, size=n, p=g.weights)
+            return agent_types_for(inputs, agent_types, default=draw)
+
         setup = resolve_setup(n_agents, game=game, preset=preset, population=population, equilibrium=equilibrium,
-                              X0=X0, min_agents=2)
+                              X0=X0, initial_states=initial_states, x0_seed=x0_seed, agent_types=types_of,
+                              selection=selection, min_agents=2)
         game, population, N, X0 = setup.game, setup.population, setup.n_agents, setup.X0
-        if initial_states is None:
-            initial_states = "fixed" if isinstance(population, Empirical) or X0 is not None else "resample"
-        if initial_states == "fixed" and X0 is None:
-            X0 = population.sample(N, np.random.default_rng(x0_seed))
-        if deviator is not None and (isinstance(deviator, bool) or not isinstance(deviator, int | np.integer)
-                                     or not 0 <= deviator < N):
-            raise ValueError(f"deviator must be None or an integer in [0, {N}), got {deviator!r}")
-        # ------------------------------------------------------------ agent types (section 5)
+        initial_states, types_fixed = setup.initial_states, setup.agent_types
         if deviator_type is not None:
             deviator_type = game.check_type_index(deviator_type)
-        draw = None
-        if initial_states == "fixed":  # fixed types, drawn once from the weights (independent of X0)
-            def draw(g, n):
-                return np.random.default_rng([x0_seed, 1]).choice(g.n_types, size=n, p=g.weights)
-        types_fixed = agent_types_for(setup, agent_types, default=draw)  # None: drawn at every reset
         if types_fixed is not None and deviator_type is not None:
             if not np.any(types_fixed == deviator_type):
                 raise ValueError(f"deviator_type = {deviator_type}: no agent has this type")
@@ -295,14 +297,8 @@ class CollectiveChoiceDeviationEnv(gym.Env):
             raise TypeError(f"oracle must be a bool, got {type(oracle).__name__}")
         dtype = check_dtype(dtype)
         # ------------------------------------------------------------ equilibrium
-        eq_population = Empirical(X0) if initial_states == "fixed" else population
-        if equilibrium is None:
-            eqs = solve_equilibria(game, eq_population, agent_types=types_fixed)
-            if isinstance(selection, bool) or not isinstance(selection, int | np.integer) or \
-                    not -len(eqs) <= selection < len(eqs):
-                raise ValueError(f"selection must index the {len(eqs)} equilibria (sorted by social cost), "
-                                 f"got {selection!r}")
-            equilibrium = eqs[selection]
+        eq_population = setup.equilibrium_population
+        equilibrium = setup.equilibrium  # the given one, else the fixed points' [selection] (solved here)
         if others is not None and not callable(getattr(others, "rollout", None)):
             raise TypeError(f"others must have a rollout(X0, *, agent_types=None) method, got {type(others).__name__}")
         # ------------------------------------------------------------ spaces

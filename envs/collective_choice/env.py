@@ -15,7 +15,7 @@ from equilibrium import Empirical, Equilibrium, Game, NonuniformGame
 from .bounds import control_bound
 from .core import CollectiveChoiceCore
 from .observations import MODES, NEEDS_EQUILIBRIUM, ObservationBuilder, make_space
-from .setup import agent_types_for, check_bound, check_dtype, proportional_types, resolve_setup, solve_equilibria
+from .setup import agent_types_for, check_bound, check_dtype, proportional_types, resolve_setup
 
 __all__ = ["CollectiveChoiceEnv", "proportional_types"]
 
@@ -182,19 +182,22 @@ class CollectiveChoiceEnv(ParallelEnv):
                  render_mode: str | None = None, equilibrium: Equilibrium | None = None,
                  clip_actions: bool = True, action_bound=None, agent_types=None, record: bool = False,
                  render_max_agents: int = 2000):
-        setup = resolve_setup(n_agents, game=game, preset=preset, population=population, equilibrium=equilibrium)
-        game, population, n_agents, eq = setup.game, setup.population, setup.n_agents, setup.equilibrium
-        # ---------------------------------------------------------------- agent types (section 5)
         self._sample_types = isinstance(agent_types, str)
-        if self._sample_types:
+
+        def types_of(inputs):  # section 5
+            if not self._sample_types:
+                return agent_types_for(inputs, agent_types, default=lambda g, N: proportional_types(g.weights, N))
             if agent_types != "sample":
                 raise ValueError(f"agent_types must be None, an (N,) integer array or 'sample', got {agent_types!r}")
-            if isinstance(population, Empirical):
+            if isinstance(inputs.population, Empirical):
                 raise ValueError("agent_types='sample' redraws the types at every reset, which an Empirical "
                                  "population (fixed agents) does not allow; give its (N,) agent_types")
-            types = proportional_types(game.weights, n_agents)  # replaced at every reset
-        else:
-            types = agent_types_for(setup, agent_types, default=lambda g, N: proportional_types(g.weights, N))
+            return proportional_types(inputs.game.weights, inputs.n_agents)  # replaced at every reset
+
+        setup = resolve_setup(n_agents, game=game, preset=preset, population=population, equilibrium=equilibrium,
+                              agent_types=types_of)
+        game, population, n_agents, types = setup.game, setup.population, setup.n_agents, setup.agent_types
+        eq = setup.given_equilibrium
         # ---------------------------------------------------------------- options
         if observation not in MODES:
             raise ValueError(f"observation must be one of {MODES}, got {observation!r}")
@@ -209,10 +212,8 @@ class CollectiveChoiceEnv(ParallelEnv):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}, "
                              f"got {render_mode!r}")
-        found = None
-        if eq is None and observation in NEEDS_EQUILIBRIUM:
-            found = solve_equilibria(game, population, agent_types=types)
-            eq = found[0]
+        if observation in NEEDS_EQUILIBRIUM:
+            eq = setup.equilibrium  # the given one, else the lowest-social-cost fixed point (solved here)
         self.game = game
         self.population = population
         self.equilibrium = eq
@@ -225,9 +226,7 @@ class CollectiveChoiceEnv(ParallelEnv):
         # ---------------------------------------------------------------- spaces
         if action_bound is None:
             def equilibria():  # only a nonuniform game's bound needs them (bounds.control_bound)
-                eqs = found if found is not None else solve_equilibria(game, population, agent_types=types,
-                                                                       allow_empty=eq is not None)
-                return [*eqs, *([eq] if eq is not None else [])]
+                return [*setup.equilibria, *([eq] if eq is not None else [])]
 
             bound = control_bound(game, population, n_agents, equilibria)
         else:

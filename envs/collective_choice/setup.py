@@ -1,15 +1,19 @@
-"""What both environments are built from: (game, population, N, agent types, equilibrium), resolved once.
+"""What both environments are built from: (game, population, N, X0, agent types, equilibrium), resolved once.
 
 ``collective_choice_v0`` and ``collective_choice/Deviation-v0`` take the same arguments for the
 game (``game=`` or ``preset=``, else the equilibrium's game or ``DEFAULT_PRESET``), the population
-(default: the equilibrium's, else the preset's), N and the agents' types; both may need the
-equilibria of the population. The constructors call the functions here instead of solving fixed
-points inline; every game follows :mod:`equilibrium.protocol`, so nothing below asks whether the
+(default: the equilibrium's, else the preset's), N, the initial states and the agents' types; both
+may need the equilibria of the population. Each constructor makes one :func:`resolve_setup` call,
+which returns an :class:`EnvSetup` holding all of them; the fixed points are solved on the first
+access to ``setup.equilibrium`` / ``setup.equilibria`` (only when the env needs them), never inline
+in a constructor. Every game follows :mod:`equilibrium.protocol`, so nothing below asks whether the
 game is uniform (a uniform game is the one-type game).
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from functools import cached_property
 from typing import NamedTuple
 
 import numpy as np
@@ -21,14 +25,14 @@ from equilibrium.presets import DEFAULT_PRESET
 from equilibrium.presets import preset as get_preset
 from equilibrium.protocol import check_same_game
 
-__all__ = ["EnvSetup", "agent_types_for", "check_bound", "check_dtype", "proportional_types", "resolve_setup",
-           "solve_equilibria"]
+__all__ = ["EnvInputs", "EnvSetup", "agent_types_for", "check_bound", "check_dtype", "proportional_types",
+           "resolve_setup", "solve_equilibria"]
 
 
-class EnvSetup(NamedTuple):
-    """The resolved inputs of an env: the game, the population, N, the preset the game came from (or
-    None), the equilibrium given to the env (checked to be of ``game``, or None) and the fixed initial
-    states (X0 given, or an Empirical population's; else None)."""
+class EnvInputs(NamedTuple):
+    """The game, the population, N, the preset the game came from (or None), the equilibrium given to
+    the env (checked to be of ``game``, or None) and the fixed initial states (X0 given, or an Empirical
+    population's; else None): what :func:`resolve_setup` resolves before the agents' types."""
 
     game: Game | NonuniformGame
     population: Empirical | Gaussian | GaussianMixture
@@ -38,13 +42,87 @@ class EnvSetup(NamedTuple):
     X0: np.ndarray | None
 
 
-def resolve_setup(n_agents=None, *, game=None, preset=None, population=None, equilibrium=None,
-                  X0=None, min_agents: int = 1) -> EnvSetup:
-    """Resolve the game, the population and N from the env arguments (module docstring).
+class EnvSetup:
+    """Everything an env is built from (:func:`resolve_setup`).
+
+    Attributes:
+        game, population, n_agents, preset: as in :class:`EnvInputs`.
+        initial_states: "fixed" (X0 given, an Empirical population's, or drawn once) or "resample".
+        X0: (N, n) the fixed initial states, or None ("resample").
+        agent_types: (N,) read-only types, or None (drawn at every reset).
+        given_equilibrium: the equilibrium given to the env (checked to be of ``game``), or None.
+        equilibrium_population: the population the equilibria are solved for (``Empirical(X0)`` for fixed
+            states, else ``population``).
+        equilibria: (lazy) ``solve_equilibria`` of that population, sorted by social cost (may be empty
+            when an equilibrium was given).
+        equilibrium: (lazy) the given equilibrium, else ``equilibria[selection]``.
+    """
+
+    def __init__(self, inputs: EnvInputs, *, initial_states: str, X0, agent_types, equilibrium_population,
+                 selection):
+        self.game, self.population, self.n_agents, self.preset = inputs[:4]
+        self.given_equilibrium = inputs.equilibrium
+        self.initial_states = initial_states
+        self.X0 = X0
+        self.agent_types = agent_types
+        self.equilibrium_population = equilibrium_population
+        self.selection = selection
+
+    @cached_property
+    def equilibria(self):
+        """``game.fixed_points`` of :attr:`equilibrium_population`, sorted by social cost (solved once)."""
+        return solve_equilibria(self.game, self.equilibrium_population, agent_types=self.agent_types,
+                                allow_empty=self.given_equilibrium is not None)
+
+    @cached_property
+    def equilibrium(self) -> Equilibrium:
+        """The given equilibrium, else the fixed point of index ``selection`` (0: the lowest social cost)."""
+        if self.given_equilibrium is not None:
+            return self.given_equilibrium
+        eqs, selection = self.equilibria, self.selection
+        if isinstance(selection, bool) or not isinstance(selection, int | np.integer) or \
+                not -len(eqs) <= selection < len(eqs):
+            raise ValueError(f"selection must index the {len(eqs)} equilibria (sorted by social cost), "
+                             f"got {selection!r}")
+        return eqs[selection]
+
+
+def resolve_setup(n_agents=None, *, game=None, preset=None, population=None, equilibrium=None, X0=None,
+                  initial_states: str | None = None, x0_seed: int = 0,
+                  agent_types: Callable[[EnvInputs], np.ndarray | None] | None = None, selection: int = 0,
+                  min_agents: int = 1) -> EnvSetup:
+    """The one resolver of both envs: (game, population, N, X0, agent types, equilibrium) from their arguments.
 
     N is ``n_agents``, else ``len(X0)`` (fixed initial states; an Empirical population's X0), else
     the preset's; ``n_agents`` must agree with X0 / the Empirical population when both are given.
+    ``initial_states`` None is "fixed" for an Empirical population or a given X0, else "resample";
+    "fixed" without X0 draws X0 once with ``numpy.random.default_rng(x0_seed)``. ``agent_types`` maps
+    the resolved :class:`EnvInputs` to the (N,) types or None (default :func:`agent_types_for` of it).
+    The equilibria are those of ``Empirical(X0)`` for fixed states (the population itself when it is
+    that Empirical), else of the population, solved on first use (:class:`EnvSetup`).
     """
+    inputs = _resolve_inputs(n_agents, game=game, preset=preset, population=population, equilibrium=equilibrium,
+                             X0=X0, min_agents=min_agents)
+    population, N, X0_fixed = inputs.population, inputs.n_agents, inputs.X0
+    if initial_states is None:
+        initial_states = "fixed" if isinstance(population, Empirical) or X0_fixed is not None else "resample"
+    if initial_states == "fixed" and X0_fixed is None:
+        X0_fixed = population.sample(N, np.random.default_rng(x0_seed))
+        inputs = inputs._replace(X0=X0_fixed)
+    if initial_states != "fixed":
+        eq_population = population
+    elif isinstance(population, Empirical) and X0 is None:
+        eq_population = population
+    else:
+        eq_population = Empirical(X0_fixed)
+    types = agent_types_for(inputs) if agent_types is None else agent_types(inputs)
+    return EnvSetup(inputs, initial_states=initial_states, X0=X0_fixed, agent_types=types,
+                    equilibrium_population=eq_population, selection=selection)
+
+
+def _resolve_inputs(n_agents=None, *, game=None, preset=None, population=None, equilibrium=None,
+                    X0=None, min_agents: int = 1) -> EnvInputs:
+    """The game, the population and N (:func:`resolve_setup`)."""
     if game is not None and preset is not None:
         raise ValueError(f"give either game or preset, not both (got game={game!r}, preset={preset!r})")
     if equilibrium is not None and not isinstance(equilibrium, Equilibrium):
@@ -95,7 +173,7 @@ def resolve_setup(n_agents=None, *, game=None, preset=None, population=None, equ
         n_agents = pre.n_agents
     if n_agents < min_agents:
         raise bad_n(n_agents)
-    return EnvSetup(game, population, int(n_agents), pre, equilibrium, X0)
+    return EnvInputs(game, population, int(n_agents), pre, equilibrium, X0)
 
 
 def proportional_types(weights, n_agents: int) -> np.ndarray:
@@ -113,7 +191,7 @@ def proportional_types(weights, n_agents: int) -> np.ndarray:
     return np.repeat(np.arange(w.size), counts)
 
 
-def agent_types_for(setup: EnvSetup, agent_types=None, *, default=None) -> np.ndarray | None:
+def agent_types_for(setup: EnvInputs, agent_types=None, *, default=None) -> np.ndarray | None:
     """(N,) the agents' types, read-only, or None when they are drawn at every reset.
 
     Given ``agent_types`` are checked (and must equal an Empirical equilibrium's own). Else: the
