@@ -435,7 +435,7 @@ class MFGPolicy(TrackingPolicy):
 
 def no_social_game(game: Game) -> Game:
     """The same game with q = 0 (A, B, targets, r, M, T, steps unchanged)."""
-    if not isinstance(game, Game):
+    if not isinstance(game, Game):  # an input check, not a branch: the q = 0 benchmark of sections 2–4 only
         raise TypeError(f"game must be an equilibrium.Game, got {type(game).__name__}")
     return Game(game.A, game.B, game.targets, q=0.0, r=game.r, M=game.M, T=game.T, steps=game.steps,
                 check_controllable=False)

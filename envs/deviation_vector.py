@@ -410,7 +410,7 @@ class DeviationVectorEnv(VectorEnv):
         return X0
 
     @property
-    def episode_types(self) -> np.ndarray | None:
+    def episode_types(self) -> np.ndarray:
         """(B, N) the agents' types of each episode (all 0 in a one-type game)."""
         ep = self._require()
         if ep["types"] is None:
