@@ -265,6 +265,7 @@ class CollectiveChoiceDeviationEnv(gym.Env):
                              "an Empirical population has fixed initial states")
         if initial_states == "resample" and X0 is not None:
             raise ValueError("X0 is only used with initial_states='fixed'")
+
         def types_of(inputs):  # section 5; None: drawn at every reset
             N = inputs.n_agents
             if deviator is not None and (isinstance(deviator, bool) or not isinstance(deviator, int | np.integer)

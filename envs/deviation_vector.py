@@ -68,7 +68,7 @@ episodes that have it, with exactly the keys and dtypes that a ``SyncVectorEnv``
 Every step: ``social_cost``, ``control_cost``, ``terminal_cost``. The final step (and, for what is known at
 the start, the reset): ``deviator``, ``equilibrium_target``, ``equilibrium_cost``, ``deviator_cost``,
 ``gain``, ``nearest_target``; with the oracle ``best_response_target``, ``best_response_cost``,
-``exact_gain``, ``recovery``; in a NonuniformGame ``deviator_type``.
+``exact_gain``, ``recovery``; ``deviator_type`` (0 in a uniform game).
 
 ## Errors
 
