@@ -81,7 +81,7 @@ Scope and exactness
   of the closed form.
 """
 
-from .episodes import deviator_best_responses
+from .episodes import deviator_best_responses, population_sum_paths
 from .gains import DeviationGains, deviation_gains
 from .interim import interim_exploitability
 from .monte_carlo import InterimEstimate, interim_monte_carlo
@@ -113,4 +113,5 @@ __all__ = [
     "interim_monte_carlo",
     "policy_best_responses",
     "policy_rollout",
+    "population_sum_paths",
 ]
