@@ -14,12 +14,13 @@ import numpy as np
 from gymnasium import spaces
 
 from equilibrium import Empirical, Equilibrium, Game, NonuniformGame, best_responses
+from equilibrium._validation import _to_float, as_options, as_seed
 from equilibrium.oracle import one_step_ceiling
 
 from .collective_choice.bounds import control_bound
 from .collective_choice.core import CollectiveChoiceCore, TypeTable
 from .collective_choice.observations import LAYOUTS, field_slices, observation_bounds
-from .collective_choice.setup import agent_types_for, check_bound, check_dtype, resolve_setup, solve_equilibria
+from .collective_choice.setup import agent_types_for, check_bound, check_dtype, resolve_setup
 
 __all__ = ["ENV_ID", "MODES", "CollectiveChoiceDeviationEnv"]
 
@@ -258,6 +259,10 @@ class CollectiveChoiceDeviationEnv(gym.Env):
                  selection: int = 0, others=None, observation: str = "local", action_scale=None,
                  dtype=np.float32, render_mode: str | None = None, agent_types=None,
                  deviator_type: int | None = None, oracle: bool = True, reward_scale: float = 1.0):
+        try:
+            x0_seed = as_seed(x0_seed)
+        except (TypeError, ValueError) as exc:
+            raise type(exc)(str(exc).replace("seed must", "x0_seed must", 1)) from None
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
         self.render_mode = render_mode
@@ -271,24 +276,27 @@ class CollectiveChoiceDeviationEnv(gym.Env):
                              "an Empirical population has fixed initial states")
         if initial_states == "resample" and X0 is not None:
             raise ValueError("X0 is only used with initial_states='fixed'")
+
+        def types_of(inputs):  # section 5; None: drawn at every reset
+            N = inputs.n_agents
+            if deviator is not None and (isinstance(deviator, bool) or not isinstance(deviator, int | np.integer)
+                                         or not 0 <= deviator < N):
+                raise ValueError(f"deviator must be None or an integer in [0, {N}), got {deviator!r}")
+            if deviator_type is not None:
+                inputs.game.check_type_index(deviator_type)
+            draw = None
+            if inputs.X0 is not None:  # fixed types, drawn once from the weights (independent of X0)
+                def draw(g, n):
+                    return np.random.default_rng([x0_seed, 1]).choice(g.n_types, size=n, p=g.weights)
+            return agent_types_for(inputs, agent_types, default=draw)
+
         setup = resolve_setup(n_agents, game=game, preset=preset, population=population, equilibrium=equilibrium,
-                              X0=X0, min_agents=2)
+                              X0=X0, initial_states=initial_states, x0_seed=x0_seed, agent_types=types_of,
+                              selection=selection, min_agents=2)
         game, population, N, X0 = setup.game, setup.population, setup.n_agents, setup.X0
-        if initial_states is None:
-            initial_states = "fixed" if isinstance(population, Empirical) or X0 is not None else "resample"
-        if initial_states == "fixed" and X0 is None:
-            X0 = population.sample(N, np.random.default_rng(x0_seed))
-        if deviator is not None and (isinstance(deviator, bool) or not isinstance(deviator, int | np.integer)
-                                     or not 0 <= deviator < N):
-            raise ValueError(f"deviator must be None or an integer in [0, {N}), got {deviator!r}")
-        # ------------------------------------------------------------ agent types (section 5)
+        initial_states, types_fixed = setup.initial_states, setup.agent_types
         if deviator_type is not None:
             deviator_type = game.check_type_index(deviator_type)
-        draw = None
-        if initial_states == "fixed":  # fixed types, drawn once from the weights (independent of X0)
-            def draw(g, n):
-                return np.random.default_rng([x0_seed, 1]).choice(g.n_types, size=n, p=g.weights)
-        types_fixed = agent_types_for(setup, agent_types, default=draw)  # None: drawn at every reset
         if types_fixed is not None and deviator_type is not None:
             if not np.any(types_fixed == deviator_type):
                 raise ValueError(f"deviator_type = {deviator_type}: no agent has this type")
@@ -301,14 +309,8 @@ class CollectiveChoiceDeviationEnv(gym.Env):
             raise TypeError(f"oracle must be a bool, got {type(oracle).__name__}")
         dtype = check_dtype(dtype)
         # ------------------------------------------------------------ equilibrium
-        eq_population = Empirical(X0) if initial_states == "fixed" else population
-        if equilibrium is None:
-            eqs = solve_equilibria(game, eq_population, agent_types=types_fixed)
-            if isinstance(selection, bool) or not isinstance(selection, int | np.integer) or \
-                    not -len(eqs) <= selection < len(eqs):
-                raise ValueError(f"selection must index the {len(eqs)} equilibria (sorted by social cost), "
-                                 f"got {selection!r}")
-            equilibrium = eqs[selection]
+        eq_population = setup.equilibrium_population
+        equilibrium = setup.equilibrium  # the given one, else the fixed points' [selection] (solved here)
         if others is not None and not callable(getattr(others, "rollout", None)):
             raise TypeError(f"others must have a rollout(X0, *, agent_types=None) method, got {type(others).__name__}")
         # ------------------------------------------------------------ spaces
@@ -355,8 +357,8 @@ class CollectiveChoiceDeviationEnv(gym.Env):
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         """Start an episode (Starting State); returns (observation, info)."""
-        super().reset(seed=seed)
-        options = {} if options is None else dict(options)
+        super().reset(seed=as_seed(seed))
+        options = as_options(options)
         allowed = ("deviator", "X0", "agent_types")
         unknown = set(options) - set(allowed)
         if unknown:
@@ -482,7 +484,10 @@ class CollectiveChoiceDeviationEnv(gym.Env):
         K = self.game.steps
         if self._k >= K:
             raise RuntimeError("step() called after the episode ended (k = K); call reset()")
-        a = np.asarray(action, dtype=np.float64)
+        try:
+            a = _to_float(action, "action")
+        except TypeError:
+            raise TypeError(f"action must be a real array of shape ({self.game.m},), got {action!r}") from None
         if a.shape != (self.game.m,):
             a = a.reshape(-1) if a.size == self.game.m else a
             if a.shape != (self.game.m,):

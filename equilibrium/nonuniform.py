@@ -48,7 +48,7 @@ from functools import cached_property
 import numpy as np
 
 from ._blas import single_threaded_blas
-from ._validation import as_float_array, as_matrix, as_scalar, as_vector
+from ._validation import _to_float, as_float_array, as_matrix, as_scalar, as_vector, check_distinct_rows
 from .game import warn_if_uncontrollable, zoh
 from .nonuniform_result import BasinStatistics, NonuniformEquilibrium, NonuniformTracking, PathCoefficients
 from .populations import Empirical, Gaussian, GaussianMixture
@@ -87,7 +87,7 @@ class AgentType:
         if A.shape[0] != A.shape[1]:
             raise ValueError(f"A must be square (n, n), got shape {A.shape}")
         n = A.shape[0]
-        B = np.asarray(self.B, dtype=float)
+        B = _to_float(self.B, "B")
         if B.ndim == 1 and B.shape[0] == n:
             B = B[:, None]
         B = as_matrix(B, "B", (n, None))
@@ -261,12 +261,13 @@ class NonuniformGame(GameProtocol):
             if t.B.shape != (n, m):
                 raise ValueError(f"types[{i}].B must have shape ({n}, {m}) like types[0].B (all types share n "
                                  f"and the control dimension m), got {t.B.shape}")
-        targets = np.asarray(self.targets, dtype=float)
+        targets = _to_float(self.targets, "targets")
         if targets.ndim == 1 and n == 1:
             targets = targets[:, None]
         targets = as_float_array(targets, "targets", ndim=2)
         if targets.shape[0] < 1 or targets.shape[1] != n:
             raise ValueError(f"targets must have shape (l, {n}) with l >= 1, got {targets.shape}")
+        check_distinct_rows(targets, "targets")
         l = targets.shape[0]
         Ms = []
         for i, t in enumerate(types):
@@ -463,9 +464,12 @@ class NonuniformGame(GameProtocol):
 
     def step(self, X, U, *, agent_types=None) -> np.ndarray:
         """x_{k+1} = Ad_θ x + Bd_θ u for the whole population: X (N, n), U (N, m) → (N, n)."""
-        X = np.asarray(X, dtype=float)
-        U = np.asarray(U, dtype=float)
-        a = self.check_agent_types(agent_types, X.shape[0])
+        X, U = self._check_step(X, U)
+        return self._step(X, U, self.check_agent_types(agent_types, X.shape[0]))
+
+    def _step(self, X: np.ndarray, U: np.ndarray, agent_types: np.ndarray) -> np.ndarray:
+        """:meth:`step` of checked arguments and (N,) checked types (internal loops over k)."""
+        a = agent_types
         return np.einsum("nij,nj->ni", self.Ad[a], X) + np.einsum("nij,nj->ni", self.Bd[a], U)
 
     def cost_to_go(self, X0, path, *, agent_types=None) -> np.ndarray:

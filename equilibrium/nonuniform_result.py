@@ -11,6 +11,7 @@ from functools import cached_property
 
 import numpy as np
 
+from ._validation import as_choice, as_index, as_states
 from .result import Equilibrium
 
 __all__ = ["BasinStatistics", "NonuniformEquilibrium", "NonuniformTracking", "PathCoefficients"]
@@ -124,6 +125,12 @@ class NonuniformEquilibrium(Equilibrium):
     def _coef(self) -> PathCoefficients:
         return self.game.coefficients(self.mean_path)
 
+    @property
+    def closed_loop_affine(self) -> tuple[np.ndarray, np.ndarray]:
+        """(Φ (T, l, K+1, n, n), o (T, l, K+1, n)): x_k = Φ_j^θ(k) x_0 + o_j^θ(k; x̂) for an agent of type θ
+        in basin j (``game.closed_loop_transitions`` and the offsets of ``game.coefficients``)."""
+        return self.game.closed_loop_transitions, self._coef.offsets
+
     def cost_to_go(self, X0, *, agent_types=None) -> np.ndarray:
         """(N, l) V_j^{θ_i}(x_i) = ½xᵀΓ_{j,0}^θx + β_{j,0}^θᵀx + δ_{j,0}^θ."""
         X0 = self.game._check_states(X0)
@@ -139,9 +146,14 @@ class NonuniformEquilibrium(Equilibrium):
 
     def control(self, k: int, X, *, choice, agent_types=None) -> np.ndarray:
         """(N, m) equilibrium control u = −K_{j,k}^θ x − f_{j,k}^θ (eq:ctrinit) with θ = agent_types, j = choice."""
-        X = np.asarray(X, dtype=float)
+        k = as_index(k, "k", self.game.steps)
+        X = as_states(X, "X", self.game.n)
         a = self._types(agent_types, X.shape[0])
-        ch = np.asarray(choice)
+        return self._control(k, X, as_choice(choice, X.shape[0], self.game.l), a)
+
+    def _control(self, k: int, X: np.ndarray, choice: np.ndarray, agent_types: np.ndarray) -> np.ndarray:
+        """:meth:`control` of checked arguments."""
+        a, ch = agent_types, choice
         tr = self.tracking
         return -np.einsum("nij,nj->ni", tr.gain[a, k, ch], X) - tr.feedforward[a, k, ch]
 

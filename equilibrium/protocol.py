@@ -27,7 +27,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ._validation import as_float_array
+from ._validation import as_float_array, as_float_view, as_states
 
 __all__ = ["GameMismatchError", "GameProtocol", "TimeGrid", "TypeArrays", "TypedTracking", "check_same_game"]
 
@@ -129,7 +129,10 @@ class GameProtocol(TimeGrid):
     # ------------------------------------------------------------------ the discrete game
     def terminal_distance2(self, XK) -> np.ndarray:
         """(N, l) |x_i − p_j|² for final states XK (N, n)."""
-        XK = np.asarray(XK, dtype=float)
+        return self._distance2(as_states(XK, "XK", self.n))
+
+    def _distance2(self, XK: np.ndarray) -> np.ndarray:
+        """:meth:`terminal_distance2` of checked states."""
         return (np.einsum("ni,ni->n", XK, XK)[:, None] - 2.0 * XK @ self.targets.T
                 + np.einsum("ji,ji->j", self.targets, self.targets)[None, :]).clip(min=0.0)
 
@@ -157,7 +160,7 @@ class GameProtocol(TimeGrid):
             dev = X[:-1] - xbar[:-1, None, :]
         social = 0.5 * self.q * self.dt * np.einsum("kni,kni->n", dev, dev)
         control = 0.5 * self.r * self.dt * np.einsum("kni,kni->n", U, U)
-        terminal = 0.5 * (M * self.terminal_distance2(X[-1])).min(axis=1)
+        terminal = 0.5 * (M * self._distance2(X[-1])).min(axis=1)
         return {"social": social, "control": control, "terminal": terminal}
 
     def cost(self, X, U, *, mean=None, agent_types=None) -> np.ndarray:
@@ -175,14 +178,21 @@ class GameProtocol(TimeGrid):
 
     # ------------------------------------------------------------------ validation helpers
     def _check_states(self, X0, name: str = "X0") -> np.ndarray:
-        X0 = as_float_array(X0, name, ndim=2)
-        if X0.shape[1] != self.n:
-            raise ValueError(f"{name} must have shape (N, {self.n}), got {X0.shape}")
-        return X0
+        return as_states(X0, name, self.n)
+
+    def _check_step(self, X, U) -> tuple[np.ndarray, np.ndarray]:
+        """The arguments of ``step``: X (N, n) states, U (N, m) controls, finite and bounded."""
+        X = as_float_view(X, "X", 2)
+        if X.shape[1] != self.n:
+            raise ValueError(f"X must have shape (N, {self.n}), got {X.shape}")
+        U = as_float_view(U, "U", 2)
+        if U.shape != (X.shape[0], self.m):
+            raise ValueError(f"U must have shape ({X.shape[0]}, {self.m}) (one control per row of X), got {U.shape}")
+        return X, U
 
     def _check_trajectory(self, X, U) -> tuple[np.ndarray, np.ndarray]:
-        X = as_float_array(X, "X", ndim=3)
-        U = as_float_array(U, "U", ndim=3)
+        X = as_float_array(X, "X", ndim=3, bounded=True)
+        U = as_float_array(U, "U", ndim=3, bounded=True)
         K = self.steps
         if X.shape[0] != K + 1 or X.shape[2] != self.n:
             raise ValueError(f"X must have shape ({K + 1}, N, {self.n}), got {X.shape}")

@@ -12,6 +12,7 @@ from functools import cached_property
 
 import numpy as np
 
+from ._validation import as_choice, as_index, as_states
 from .protocol import TypedTracking
 from .riccati import TrackingSolution
 
@@ -70,6 +71,29 @@ class Equilibrium:
                              gain=np.broadcast_to(G.K[None, :, None], (1, K, l, m, n)), beta=tr.beta[None],
                              delta=tr.delta[None], feedforward=tr.feedforward[None])
 
+    @cached_property
+    def closed_loop_affine(self) -> tuple[np.ndarray, np.ndarray]:
+        """(Φ (T, l, K+1, n, n), o (T, l, K+1, n)), read-only: an agent of type θ in basin j playing the
+        equilibrium's law from x_0 is at x_k = Φ_j^θ(k) x_0 + o_j^θ(k) (:mod:`equilibrium.protocol`).
+
+        One type here: x_{k+1} = Acl_k x_k − Bd k_k^j (eq:ctr), so Φ(k) = Acl_{k−1} ⋯ Acl_0 is the same
+        for every target (broadcast over j, no copy) and o_j(k) = g^j_k with g^j_0 = 0.
+        """
+        game = self.game
+        K, n, l = game.steps, game.n, game.l
+        G = game.gains
+        ff = self.tracking.feedforward
+        Phi = np.empty((K + 1, n, n))
+        g = np.empty((K + 1, l, n))
+        Phi[0], g[0] = np.eye(n), 0.0
+        for k in range(K):
+            Phi[k + 1] = G.Acl[k] @ Phi[k]
+            g[k + 1] = g[k] @ G.Acl[k].T - ff[k] @ game.Bd.T
+        off = np.ascontiguousarray(np.swapaxes(g, 0, 1))[None]
+        Phi.setflags(write=False)
+        off.setflags(write=False)
+        return np.broadcast_to(Phi, (1, l, K + 1, n, n)), off
+
     def choice(self, X0, *, agent_types=None) -> np.ndarray:
         """(N,) index of the target each initial state picks when tracking x̂ (ties → lowest)."""
         X0 = self.game._check_states(X0)
@@ -91,7 +115,14 @@ class Equilibrium:
 
     def control(self, k: int, X, *, choice, agent_types=None) -> np.ndarray:
         """(N, m) equilibrium control at step k: u = −K_k x − k_k^{choice} (eq:ctr)."""
-        self._types(agent_types, np.shape(X)[0])
+        game = self.game
+        k = as_index(k, "k", game.steps)
+        X = as_states(X, "X", game.n)
+        a = self._types(agent_types, X.shape[0])
+        return self._control(k, X, as_choice(choice, X.shape[0], game.l), a)
+
+    def _control(self, k: int, X: np.ndarray, choice: np.ndarray, agent_types: np.ndarray) -> np.ndarray:
+        """:meth:`control` of checked arguments (one type: ``agent_types`` unused)."""
         return -X @ self.game.gains.K[k].T - self.tracking.feedforward[k, choice]
 
     def rollout(self, X0, *, choice=None, agent_types=None) -> tuple[np.ndarray, np.ndarray]:
@@ -103,14 +134,14 @@ class Equilibrium:
         game = self.game
         X0 = game._check_states(X0)
         a = self._types(agent_types, X0.shape[0])
-        ch = self.choice(X0, agent_types=a) if choice is None else np.asarray(choice)
         K, N = game.steps, X0.shape[0]
+        ch = self.choice(X0, agent_types=a) if choice is None else as_choice(choice, N, game.l)
         X = np.empty((K + 1, N, game.n))
         U = np.empty((K, N, game.m))
         X[0] = X0
         for k in range(K):
-            U[k] = self.control(k, X[k], choice=ch, agent_types=a)
-            X[k + 1] = game.step(X[k], U[k], agent_types=a)
+            U[k] = self._control(k, X[k], ch, a)  # arguments checked once, above
+            X[k + 1] = game._step(X[k], U[k], a)
         return X, U
 
     def __repr__(self) -> str:

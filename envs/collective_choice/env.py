@@ -11,11 +11,12 @@ from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
 from equilibrium import Empirical, Equilibrium, Game, NonuniformGame
+from equilibrium._validation import MAX_MAGNITUDE, _to_float, as_options, as_seed, as_states, check_magnitude
 
 from .bounds import control_bound
 from .core import CollectiveChoiceCore
 from .observations import MODES, NEEDS_EQUILIBRIUM, ObservationBuilder, make_space
-from .setup import agent_types_for, check_bound, check_dtype, proportional_types, resolve_setup, solve_equilibria
+from .setup import agent_types_for, check_bound, check_dtype, proportional_types, resolve_setup
 
 __all__ = ["CollectiveChoiceEnv", "proportional_types"]
 
@@ -182,19 +183,22 @@ class CollectiveChoiceEnv(ParallelEnv):
                  render_mode: str | None = None, equilibrium: Equilibrium | None = None,
                  clip_actions: bool = True, action_bound=None, agent_types=None, record: bool = False,
                  render_max_agents: int = 2000):
-        setup = resolve_setup(n_agents, game=game, preset=preset, population=population, equilibrium=equilibrium)
-        game, population, n_agents, eq = setup.game, setup.population, setup.n_agents, setup.equilibrium
-        # ---------------------------------------------------------------- agent types (section 5)
         self._sample_types = isinstance(agent_types, str)
-        if self._sample_types:
+
+        def types_of(inputs):  # section 5
+            if not self._sample_types:
+                return agent_types_for(inputs, agent_types, default=lambda g, N: proportional_types(g.weights, N))
             if agent_types != "sample":
                 raise ValueError(f"agent_types must be None, an (N,) integer array or 'sample', got {agent_types!r}")
-            if isinstance(population, Empirical):
+            if isinstance(inputs.population, Empirical):
                 raise ValueError("agent_types='sample' redraws the types at every reset, which an Empirical "
                                  "population (fixed agents) does not allow; give its (N,) agent_types")
-            types = proportional_types(game.weights, n_agents)  # replaced at every reset
-        else:
-            types = agent_types_for(setup, agent_types, default=lambda g, N: proportional_types(g.weights, N))
+            return proportional_types(inputs.game.weights, inputs.n_agents)  # replaced at every reset
+
+        setup = resolve_setup(n_agents, game=game, preset=preset, population=population, equilibrium=equilibrium,
+                              agent_types=types_of)
+        game, population, n_agents, types = setup.game, setup.population, setup.n_agents, setup.agent_types
+        eq = setup.given_equilibrium
         # ---------------------------------------------------------------- options
         if observation not in MODES:
             raise ValueError(f"observation must be one of {MODES}, got {observation!r}")
@@ -209,10 +213,8 @@ class CollectiveChoiceEnv(ParallelEnv):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}, "
                              f"got {render_mode!r}")
-        found = None
-        if eq is None and observation in NEEDS_EQUILIBRIUM:
-            found = solve_equilibria(game, population, agent_types=types)
-            eq = found[0]
+        if observation in NEEDS_EQUILIBRIUM:
+            eq = setup.equilibrium  # the given one, else the lowest-social-cost fixed point (solved here)
         self.game = game
         self.population = population
         self.equilibrium = eq
@@ -225,9 +227,7 @@ class CollectiveChoiceEnv(ParallelEnv):
         # ---------------------------------------------------------------- spaces
         if action_bound is None:
             def equilibria():  # only a nonuniform game's bound needs them (bounds.control_bound)
-                eqs = found if found is not None else solve_equilibria(game, population, agent_types=types,
-                                                                       allow_empty=eq is not None)
-                return [*eqs, *([eq] if eq is not None else [])]
+                return [*setup.equilibria, *([eq] if eq is not None else [])]
 
             bound = control_bound(game, population, n_agents, equilibria)
         else:
@@ -329,20 +329,20 @@ class CollectiveChoiceEnv(ParallelEnv):
     def reset_arrays(self, seed: int | None = None, options: dict | None = None) -> np.ndarray:
         """:meth:`reset` without the dicts (same draws): returns the (N, n) initial states (read-only);
         :meth:`observe` gives the (N, d) observations. For array-level learners (``agents.vector``)."""
+        seed = as_seed(seed)
+        options = as_options(options)
+        N, n = self.num_agents_max, self.game.n
+        X0 = options.get("X0")
+        if X0 is not None:
+            X0 = as_states(X0, "options['X0']", n)
+            if X0.shape != (N, n):
+                raise ValueError(f"options['X0'] must be a finite array of shape ({N}, {n}), got shape {X0.shape}")
         if seed is not None:
             self._rng = np.random.default_rng(seed)
         elif self._rng is None:
             self._rng = np.random.default_rng()
-        N, n = self.num_agents_max, self.game.n
-        X0 = None if options is None else options.get("X0")
-        if X0 is not None:
-            X0 = np.asarray(X0, dtype=np.float64)
-            if X0.shape != (N, n) or not np.all(np.isfinite(X0)):
-                raise ValueError(f"options['X0'] must be a finite array of shape ({N}, {n}), got shape {X0.shape}")
-        elif isinstance(self.population, Empirical):
-            X0 = self.population.X0
-        else:
-            X0 = self.population.sample(N, self._rng)
+        if X0 is None:
+            X0 = self.population.X0 if isinstance(self.population, Empirical) else self.population.sample(N, self._rng)
         if self._sample_types:
             self.core.set_agent_types(self._rng.choice(self.game.n_types, size=N, p=self.game.weights))
             self._obs.set_types(self.core.agent_types)
@@ -387,13 +387,18 @@ class CollectiveChoiceEnv(ParallelEnv):
             raise ValueError(f"actions is missing agent(s) {missing[:5]} ({len(missing)} missing): every live "
                              "agent must act at every step") from None
         try:
-            U = np.array(rows, dtype=np.float64)
+            U = np.array(rows)
         except (TypeError, ValueError):
             U = None
-        if U is None or U.shape != (len(agents), m):
+        if U is not None and U.dtype.kind in "fiu" and U.dtype != np.float64:
+            U = U.astype(np.float64)
+        if U is None or U.dtype != np.float64 or U.shape != (len(agents), m):
             for a, act in zip(agents, rows, strict=True):
                 try:
-                    arr = np.asarray(act, dtype=np.float64)
+                    arr = np.asarray(act)
+                    if arr.dtype.kind not in "fiub":
+                        raise TypeError
+                    arr = arr.astype(np.float64)
                 except (TypeError, ValueError):
                     raise TypeError(f"action of agent {a!r} must be a real array of shape ({m},), got "
                                     f"{act!r}") from None
@@ -408,6 +413,10 @@ class CollectiveChoiceEnv(ParallelEnv):
             names = [agents[i] for i in bad[:5]]
             raise ValueError(f"action of agent {names[0]!r} is not finite ({rows[bad[0]]!r}); "
                              f"{len(bad)} agent(s) with NaN/inf actions: {names}")
+        if not self.clip_actions and np.abs(U).max(initial=0.0) > MAX_MAGNITUDE:
+            i = int(np.argmax(np.abs(U).max(axis=1)))
+            raise ValueError(f"action of agent {agents[i]!r} must have entries of magnitude <= {MAX_MAGNITUDE:g} "
+                             f"with clip_actions=False (the squared costs would overflow float64), got {rows[i]!r}")
         if self.clip_actions:
             np.minimum(U, self.action_bound, out=U)
             np.maximum(U, self._neg_bound, out=U)
@@ -458,13 +467,15 @@ class CollectiveChoiceEnv(ParallelEnv):
             if self.core._X is None:
                 raise RuntimeError("step() called before reset()")
             raise RuntimeError("step() called after the episode ended (all agents are done); call reset()")
-        U = np.array(U, dtype=np.float64)
+        U = _to_float(U, "U")  # complex or text refused, never cast
         N, m = self.num_agents_max, self.game.m
         if U.shape != (N, m):
             raise ValueError(f"U must have shape ({N}, {m}) (agents, m), got {U.shape}")
         if not np.isfinite(U).all():
             bad = np.flatnonzero(~np.isfinite(U).all(axis=1))
             raise ValueError(f"U must be finite: agents {bad[:10].tolist()} have NaN or inf controls")
+        if not self.clip_actions:
+            check_magnitude(U, "U (with clip_actions=False)")
         if self.clip_actions:
             np.minimum(U, self.action_bound, out=U)
             np.maximum(U, self._neg_bound, out=U)

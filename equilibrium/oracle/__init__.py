@@ -82,7 +82,7 @@ Scope and exactness
 """
 
 from .ceiling import CeilingResult, deviator_ceiling, one_step_ceiling
-from .episodes import deviator_best_responses
+from .episodes import deviator_best_responses, population_sum_paths
 from .gains import DeviationGains, deviation_gains
 from .interim import interim_exploitability
 from .monte_carlo import InterimEstimate, interim_monte_carlo
@@ -117,4 +117,5 @@ __all__ = [
     "one_step_ceiling",
     "policy_best_responses",
     "policy_rollout",
+    "population_sum_paths",
 ]

@@ -6,6 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .._validation import as_scalar
 from ..nonuniform import NonuniformGame
 from ._checks import _check_n_agents
 from .interim import interim_exploitability
@@ -50,9 +51,7 @@ def interim_monte_carlo(game, eq, x0, n_agents: int, rng: np.random.Generator, *
     """
     if not isinstance(rng, np.random.Generator):
         raise TypeError(f"rng must be a numpy.random.Generator, got {type(rng).__name__}")
-    samples = int(samples)
-    if samples < 2:
-        raise ValueError(f"samples must be >= 2, got {samples}")
+    samples = as_scalar(samples, "samples", low=2, integer=True)
     N = _check_n_agents(n_agents)
     pop = eq.population if population is None else population
     if not hasattr(pop, "sample"):
