@@ -115,7 +115,9 @@ def add_epsilon_arguments(parser: argparse.ArgumentParser) -> None:
         help="known (initial states known, paper section 3) and/or distribution (section 4)",
     )
     g.add_argument(
-        "--methods", nargs="+", type=_str_list, metavar="M", help="exact, ppo, sac, td3, ppo_options"
+        "--methods", nargs="+", type=_str_list, metavar="M",
+        help="exact and/or RL methods by their registry names (agents/methods.py: ppo_hybrid, ppo_options, "
+             "ppo_residual, sac_residual, td3_residual, ...)",
     )
     g.add_argument(
         "--rl-profile", choices=["quick", "full", "test"], help="RL training budget (test: smoke)"
