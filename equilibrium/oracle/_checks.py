@@ -46,3 +46,20 @@ def _check_dynamics(game, X, U, idx, types) -> None:
         agent = idx.start + int(a) if isinstance(idx, slice) else int(idx[a])
         raise ValueError("trajectories: X must follow the dynamics X[k+1] = X[k] Adᵀ + U[k] Bdᵀ for the "
                          f"evaluated agents; agent {agent} at step {k} is off by {worst:.3g}")
+
+
+def _check_episodes(game, X, U, others_sum, n_agents, agent_types=None):
+    """The inputs of the batched deviator problems (C independent episodes, one deviator each):
+    N ≥ 2, X (K+1, C, n) and U (K, C, m) that follow the deviators' dynamics, ``others_sum`` of X's
+    shape. Returns (N, X, U, others_sum, agent_types (C,))."""
+    N = _check_n_agents(n_agents)
+    if N < 2:
+        raise ValueError(f"n_agents must be >= 2 (a deviator and its others), got {N}")
+    X, U = game._check_trajectory(X, U)
+    others_sum = np.asarray(others_sum, dtype=np.float64)
+    if others_sum.shape != X.shape:
+        raise ValueError(f"others_sum must have the shape of X {X.shape}, got {others_sum.shape}")
+    C = X.shape[1]
+    a = game.check_agent_types(agent_types, C)
+    _check_dynamics(game, X, U, np.arange(C), a)
+    return N, X, U, others_sum, a

@@ -41,7 +41,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..nonuniform import NonuniformGame
-from ._checks import _check_agents, _check_dynamics, _check_n_agents
+from ._checks import _check_agents, _check_dynamics, _check_episodes
 from .gains import deviation_gains
 from .sweep import ExploitabilityResult, _finish, _others_mean, _sweep
 
@@ -117,15 +117,8 @@ def deviator_ceiling(game, X, U, others_sum, n_agents: int, *, commit_steps: int
     if isinstance(commit_steps, bool) or not isinstance(commit_steps, int | np.integer) \
             or not 0 <= commit_steps <= K:
         raise ValueError(f"commit_steps must be an integer in [0, {K}], got {commit_steps!r}")
-    N = _check_n_agents(n_agents)
-    if N < 2:
-        raise ValueError(f"n_agents must be >= 2 (a deviator and its others), got {N}")
-    X, U = game._check_trajectory(X, U)
-    others_sum = np.asarray(others_sum, dtype=np.float64)
-    if others_sum.shape != X.shape:
-        raise ValueError(f"others_sum must have the shape of X {X.shape}, got {others_sum.shape}")
+    N, X, U, others_sum, _ = _check_episodes(game, X, U, others_sum, n_agents)
     C = X.shape[1]
-    _check_dynamics(game, X, U, np.arange(C), np.zeros(C, dtype=np.int64))
     z = others_sum / (N - 1)
     dg = deviation_gains(game, N)
     V, reg, jT, hist = _sweep(game, dg, X, U, lambda k: z[k], keep_c=True)

@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..nonuniform import NonuniformGame
-from ._checks import _check_dynamics, _check_n_agents
+from ._checks import _check_episodes
 from .gains import deviation_gains
 from .sweep import ExploitabilityResult, _finish, _forward, _sweep, _sweep_types
 
@@ -74,16 +74,8 @@ def deviator_best_responses(game, X, U, others_sum, n_agents: int, *, agent_type
     Returns:
         :class:`ExploitabilityResult` over the C deviators (``agents`` = arange(C)).
     """
-    N = _check_n_agents(n_agents)
-    if N < 2:
-        raise ValueError(f"n_agents must be >= 2 (a deviator and its others), got {N}")
-    X, U = game._check_trajectory(X, U)
-    others_sum = np.asarray(others_sum, dtype=np.float64)
-    if others_sum.shape != X.shape:
-        raise ValueError(f"others_sum must have the shape of X {X.shape}, got {others_sum.shape}")
+    N, X, U, others_sum, a = _check_episodes(game, X, U, others_sum, n_agents, agent_types)
     C = X.shape[1]
-    a = game.check_agent_types(agent_types, C)
-    _check_dynamics(game, X, U, np.arange(C), a)
     xbar = (others_sum + X) / N
     z = others_sum / (N - 1)
     gains = deviation_gains(game, N)
