@@ -217,6 +217,11 @@ def as_system(A, B, targets) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     B = as_matrix(B, "B", (n, None))
     if B.shape[1] < 1:
         raise ValueError(f"B must have at least one column, got shape {B.shape}")
+    return A, B, check_targets(targets, n)
+
+
+def check_targets(targets, n: int) -> np.ndarray:
+    """(l, n) float targets p_1 … p_l, l ≥ 1, distinct (a 1-D array is read as l scalars when n = 1)."""
     targets = _to_float(targets, "targets")
     if targets.ndim == 1 and n == 1:
         targets = targets[:, None]
@@ -224,7 +229,7 @@ def as_system(A, B, targets) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     if targets.shape[0] < 1 or targets.shape[1] != n:
         raise ValueError(f"targets must have shape (l, {n}) with l >= 1, got {targets.shape}")
     check_distinct_rows(targets, "targets")
-    return A, B, targets
+    return targets
 
 
 def _shape_str(shape) -> str:

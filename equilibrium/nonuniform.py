@@ -48,7 +48,7 @@ from functools import cached_property
 import numpy as np
 
 from ._blas import single_threaded_blas
-from ._validation import _to_float, as_float_array, as_matrix, as_scalar, as_vector, check_distinct_rows
+from ._validation import _to_float, as_float_array, as_matrix, as_scalar, as_vector, check_targets
 from .game import warn_if_uncontrollable, zoh
 from .nonuniform_result import BasinStatistics, NonuniformEquilibrium, NonuniformTracking, PathCoefficients
 from .populations import Empirical, Gaussian, GaussianMixture
@@ -261,13 +261,7 @@ class NonuniformGame(GameProtocol):
             if t.B.shape != (n, m):
                 raise ValueError(f"types[{i}].B must have shape ({n}, {m}) like types[0].B (all types share n "
                                  f"and the control dimension m), got {t.B.shape}")
-        targets = _to_float(self.targets, "targets")
-        if targets.ndim == 1 and n == 1:
-            targets = targets[:, None]
-        targets = as_float_array(targets, "targets", ndim=2)
-        if targets.shape[0] < 1 or targets.shape[1] != n:
-            raise ValueError(f"targets must have shape (l, {n}) with l >= 1, got {targets.shape}")
-        check_distinct_rows(targets, "targets")
+        targets = check_targets(self.targets, n)
         l = targets.shape[0]
         Ms = []
         for i, t in enumerate(types):
