@@ -70,6 +70,16 @@ class CeilingResult:
     ceiling_target_costs: np.ndarray
 
 
+def _check_ceiling(game, commit_steps, name: str) -> None:
+    """A uniform game (the ceiling's sweep has one recursion) and k₀ = ``commit_steps`` in {0, …, K}."""
+    if isinstance(game, NonuniformGame):
+        raise TypeError(f"{name} supports a uniform Game only, got a NonuniformGame")
+    K = game.steps
+    if isinstance(commit_steps, bool) or not isinstance(commit_steps, int | np.integer) \
+            or not 0 <= commit_steps <= K:
+        raise ValueError(f"commit_steps must be an integer in [0, {K}], got {commit_steps!r}")
+
+
 def one_step_ceiling(game, *, trajectories, agents=None, commit_steps: int = 1) -> CeilingResult:
     """The cost of keeping the given controls for k < ``commit_steps`` and best-responding after.
 
@@ -81,12 +91,7 @@ def one_step_ceiling(game, *, trajectories, agents=None, commit_steps: int = 1) 
         agents: indices of the agents to evaluate (default all N).
         commit_steps: k₀ in {0, …, K}; 1 is the one-step ceiling of a causal deviator.
     """
-    if isinstance(game, NonuniformGame):
-        raise TypeError("one_step_ceiling supports a uniform Game only, got a NonuniformGame")
-    K = game.steps
-    if isinstance(commit_steps, bool) or not isinstance(commit_steps, int | np.integer) \
-            or not 0 <= commit_steps <= K:
-        raise ValueError(f"commit_steps must be an integer in [0, {K}], got {commit_steps!r}")
+    _check_ceiling(game, commit_steps, "one_step_ceiling")
     k0 = int(commit_steps)
     if not isinstance(trajectories, tuple | list) or len(trajectories) != 2:
         raise TypeError(f"trajectories must be a pair (X, U), got {type(trajectories).__name__}")
@@ -111,12 +116,7 @@ def deviator_ceiling(game, X, U, others_sum, n_agents: int, *, commit_steps: int
     """:func:`one_step_ceiling` of C deviators of C independent episodes (the batched form, as
     :func:`~equilibrium.oracle.deviator_best_responses`: deviator c plays X[:, c], U[:, c] and its N − 1
     others sum to ``others_sum[:, c]``, (K+1, C, n)); uniform games only."""
-    if isinstance(game, NonuniformGame):
-        raise TypeError("deviator_ceiling supports a uniform Game only, got a NonuniformGame")
-    K = game.steps
-    if isinstance(commit_steps, bool) or not isinstance(commit_steps, int | np.integer) \
-            or not 0 <= commit_steps <= K:
-        raise ValueError(f"commit_steps must be an integer in [0, {K}], got {commit_steps!r}")
+    _check_ceiling(game, commit_steps, "deviator_ceiling")
     N, X, U, others_sum, _ = _check_episodes(game, X, U, others_sum, n_agents)
     C = X.shape[1]
     z = others_sum / (N - 1)
