@@ -19,7 +19,7 @@ from equilibrium.oracle import one_step_ceiling
 
 from .collective_choice.bounds import control_bound
 from .collective_choice.core import CollectiveChoiceCore, TypeTable
-from .collective_choice.observations import LAYOUTS, field_slices, observation_bounds
+from .collective_choice.observations import LAYOUTS, check_representable, field_slices, observation_bounds
 from .collective_choice.setup import agent_types_for, check_bound, check_dtype, resolve_setup
 
 __all__ = ["ENV_ID", "MODES", "CollectiveChoiceDeviationEnv"]
@@ -39,6 +39,7 @@ def fill_observations(obs: np.ndarray, slices: dict[str, slice], *, x, tau, mean
             others' initial mean; split: (l,) λ; anticipated: (n,) x̂_k; target: (B,) integer equilibrium
             targets (mode "target"). Fields the layout does not have are ignored.
     """
+    check_representable(np.asarray(x), obs.dtype)
     obs[:, slices["x"]] = x
     obs[:, slices["tau"]] = np.reshape(tau, (-1, 1))
     if "mean" in slices:

@@ -79,6 +79,22 @@ def make_space(mode: str, n: int, l: int, dtype, n_types: int = 0) -> spaces.Box
     return spaces.Box(low=low.astype(dtype), high=high.astype(dtype), dtype=dtype)
 
 
+def check_representable(X: np.ndarray, dtype) -> None:
+    """States must fit the observation dtype: a float32 observation of |x| > 3.4e38 would be ±inf, silently.
+
+    One max-reduction over X (N, n) per step, and only for dtypes narrower than float64.
+    """
+    dtype = np.dtype(dtype)
+    if dtype == np.float64 or X.size == 0:
+        return
+    limit = float(np.finfo(dtype).max)
+    worst = float(np.abs(X).max())
+    if worst > limit:
+        raise ValueError(f"the states reached |x| = {worst:.3g}, beyond the observation dtype {dtype.name}'s range "
+                         f"({limit:.3g}); the observation would be ±inf: bound the actions (clip_actions=True) "
+                         "or use dtype=np.float64")
+
+
 class ObservationBuilder:
     """Fills the (N, d) observation array of one mode for the whole population.
 
@@ -119,6 +135,7 @@ class ObservationBuilder:
 
     def build(self, X: np.ndarray, k: int, mean: np.ndarray) -> np.ndarray:
         """(N, d) observations at step k for states X (N, n) with realized mean ``mean`` (n,)."""
+        check_representable(X, self.dtype)
         sl = self._slices
         obs = np.empty((X.shape[0], self.size), dtype=self.dtype)
         obs[:, sl["x"]] = X

@@ -392,3 +392,16 @@ def test_unknown_game_type_rejected():
 
     with pytest.raises(TypeError, match=r"Game or equilibrium.NonuniformGame"):
         cc.parallel_env(game=NonuniformLookalike(), population=Gaussian([0.0, 0.0], np.eye(2)), n_agents=3)
+
+
+def test_float32_observation_overflow_is_an_error_not_inf():
+    """clip_actions=False lets states grow past float32's range: a clear error, never an inf observation."""
+    env = cc.parallel_env(n_agents=3, preset="paper_binary", clip_actions=False)
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="float32"):
+        for _ in range(3):
+            env.step({a: np.full(2, 1e60) for a in env.agents})
+    env64 = cc.parallel_env(n_agents=3, preset="paper_binary", clip_actions=False, dtype=np.float64)
+    env64.reset(seed=0)
+    obs, *_ = env64.step({a: np.full(2, 1e60) for a in env64.agents})
+    assert all(np.all(np.isfinite(o)) for o in obs.values())
