@@ -16,14 +16,13 @@ recipe) and ``evaluation.json``.
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
 import sys
 import time
-import types
-import typing
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
+
+from .dataclass_cli import add_dataclass_arguments, dataclass_from_args
 
 __all__ = ["RLExperiment", "add_dataclass_arguments", "dataclass_from_args", "main", "run"]
 
@@ -61,38 +60,6 @@ class RLExperiment:
 
         mode = "fixed" if self.setting == "known" else "resample"
         return DeviationTask(n_agents=self.n_agents, preset=self.preset, initial_states=mode, x0_seed=self.x0_seed)
-
-
-def _flag_type(tp):
-    """(argparse type, is_bool) of a field's type hint: int, float, str, bool or X | None."""
-    if isinstance(tp, types.UnionType) or typing.get_origin(tp) is typing.Union:
-        args = [a for a in typing.get_args(tp) if a is not type(None)]
-        if len(args) != 1:
-            raise TypeError(f"unsupported field type {tp!r}")
-        tp = args[0]
-    if tp is bool:
-        return None, True
-    if tp in (int, float, str):
-        return tp, False
-    raise TypeError(f"unsupported field type {tp!r}")
-
-
-def add_dataclass_arguments(parser: argparse.ArgumentParser, cls) -> None:
-    """One ``--flag`` per field of the dataclass ``cls`` (``n_agents`` → ``--n-agents``)."""
-    hints = typing.get_type_hints(cls)
-    for f in dataclasses.fields(cls):
-        tp, is_bool = _flag_type(hints[f.name])
-        flag = "--" + f.name.replace("_", "-")
-        help_ = f.metadata.get("help", "") + f" (default: {f.default!r})"
-        if is_bool:
-            parser.add_argument(flag, action=argparse.BooleanOptionalAction, default=f.default, help=help_)
-        else:
-            parser.add_argument(flag, type=tp, default=f.default, help=help_)
-
-
-def dataclass_from_args(cls, namespace: argparse.Namespace):
-    """The dataclass ``cls`` built from the parsed flags of :func:`add_dataclass_arguments`."""
-    return cls(**{f.name: getattr(namespace, f.name) for f in dataclasses.fields(cls)})
 
 
 def run(exp: RLExperiment, log=print, callback=None) -> dict:

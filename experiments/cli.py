@@ -26,11 +26,12 @@ from __future__ import annotations
 
 import argparse
 import importlib
-import re
 import sys
 from collections.abc import Callable, Sequence
 from typing import TYPE_CHECKING, Any
 
+from agents.dataclass_cli import add_dataclass_arguments, given_values
+from agents.dataclass_cli import int_list as _int_list  # noqa: F401  (experiments.learn imports it from here)
 from experiments.config import (
     ConfigError,
     dumps_toml,
@@ -64,35 +65,15 @@ class _NotAvailable(Exception):
     pass
 
 
-def _int_list(text: str) -> list[int]:
-    """Parse ``"10"``, ``"10,100"`` or an inclusive range ``"0-4"`` into ints."""
-    out: list[int] = []
-    for part in (p.strip() for p in text.split(",")):
-        match = re.fullmatch(r"(\d+)-(\d+)", part)
-        if match and int(match[1]) <= int(match[2]):
-            out.extend(range(int(match[1]), int(match[2]) + 1))
-            continue
-        try:
-            out.append(int(part))
-        except ValueError:
-            raise argparse.ArgumentTypeError(
-                f"expected integers like 10, 10,100 or a range 0-4; got {text!r}"
-            ) from None
-    return out
-
-
-def _str_list(text: str) -> list[str]:
-    return [p.strip() for p in text.split(",") if p.strip()]
-
-
-def _flatten(values: Sequence[Sequence[Any]] | None) -> list[Any] | None:
-    if values is None:
-        return None
-    return [v for group in values for v in group]
-
-
 def add_epsilon_arguments(parser: argparse.ArgumentParser) -> None:
-    """The options of ``collective-choice epsilon`` (lists: space- or comma-separated)."""
+    """The options of ``collective-choice epsilon`` (lists: space- or comma-separated).
+
+    The study options are the fields of :class:`~experiments.epsilon_study.EpsilonStudyConfig`
+    (one flag per field, help and metavar in the field's metadata; ``backend``, ``workers``,
+    ``out`` are shown as execution options); all default to None, i.e. "from ``--config``".
+    """
+    from experiments.epsilon_study.tasks import EpsilonStudyConfig
+
     g = parser.add_argument_group("study (override --config)")
     g.add_argument(
         "--config",
@@ -100,41 +81,10 @@ def add_epsilon_arguments(parser: argparse.ArgumentParser) -> None:
         help="TOML/YAML config file, or the name of a shipped preset "
         f"({', '.join(preset_names()) or 'none'})",
     )
-    g.add_argument("--preset", help="game preset name (equilibrium/presets.py)")
-    g.add_argument("--n-agents", nargs="+", type=_int_list, metavar="N", help="population sizes")
-    g.add_argument(
-        "--seeds", nargs="+", type=_int_list, metavar="S", help="run seeds, e.g. 0 1 2 or 0-9"
-    )
-    g.add_argument("--n-seeds", type=int, help="number of seeds (instead of --seeds)")
-    g.add_argument("--base-seed", type=int, help="first seed with --n-seeds (default 0)")
-    g.add_argument(
-        "--settings",
-        nargs="+",
-        type=_str_list,
-        metavar="SETTING",
-        help="known (initial states known, paper section 3) and/or distribution (section 4)",
-    )
-    g.add_argument(
-        "--methods", nargs="+", type=_str_list, metavar="M",
-        help="exact and/or RL methods by their registry names (agents/methods.py: ppo_hybrid, ppo_options, "
-             "ppo_residual, sac_residual, td3_residual, ...)",
-    )
-    g.add_argument(
-        "--rl-profile", choices=["quick", "full", "test"], help="RL training budget (test: smoke)"
-    )
-    g.add_argument(
-        "--rl-n-agents", nargs="+", type=_int_list, metavar="N", help="N values of the RL methods"
-    )
-    g.add_argument(
-        "--rl-settings", nargs="+", type=_str_list, metavar="SETTING", help="settings of RL methods"
-    )
-    g.add_argument("--rl-n-seeds", type=int, help="RL methods on the first K seeds only")
-    g.add_argument("--fit-min-n", type=int, help="smallest N of the log-log slope fits")
+    add_dataclass_arguments(g, EpsilonStudyConfig, group=None, defaults=False)
     r = parser.add_argument_group("execution")
-    r.add_argument("--backend", choices=["local", "ray"], help="local process pool or Ray")
+    add_dataclass_arguments(r, EpsilonStudyConfig, group="execution", defaults=False)
     r.add_argument("--address", help="Ray cluster address (implies --backend ray)")
-    r.add_argument("--workers", type=int, help="local worker processes / Ray CPUs")
-    r.add_argument("--out", metavar="DIR", help="output directory of the sweep")
     r.add_argument("--resume", action="store_true", help="continue a sweep in --out")
     r.add_argument(
         "--overwrite", action="store_true", help="discard an existing sweep in --out first"
@@ -154,55 +104,35 @@ def epsilon_config_from_args(args: argparse.Namespace) -> EpsilonStudyConfig:
     presets, and an unknown game preset (checked against ``equilibrium.presets`` when that
     module is importable).
     """
+    from experiments.epsilon_study.tasks import EpsilonStudyConfig
+
     mapping: dict[str, Any] = {}
     where = "command line"
-    study_options = (
-        "preset", "n_agents", "seeds", "n_seeds", "base_seed", "settings", "methods",
-        "rl_profile", "rl_n_agents", "rl_settings", "rl_n_seeds", "fit_min_n",
-    )
-    if not args.config and all(getattr(args, k, None) is None for k in study_options):
+    if not args.config and not given_values(EpsilonStudyConfig, args, group=None):
         # `collective-choice epsilon` with no study option at all: the quick study.
         args.config = DEFAULT_EPSILON_CONFIG
     if args.config:
         path = preset_path(args.config) if _looks_like_preset(args.config) else args.config
         mapping = load_mapping(path)
         where = f"{path} + command line"
-    overrides = {
-        "preset": args.preset,
-        "n_agents": _flatten(args.n_agents),
-        "seeds": _flatten(args.seeds),
-        "n_seeds": args.n_seeds,
-        "base_seed": args.base_seed,
-        "settings": _flatten(args.settings),
-        "methods": _flatten(args.methods),
-        "rl_profile": args.rl_profile,
-        "rl_n_agents": _flatten(args.rl_n_agents),
-        "rl_settings": _flatten(args.rl_settings),
-        "rl_n_seeds": args.rl_n_seeds,
-        "fit_min_n": args.fit_min_n,
-        "backend": args.backend,
-        "workers": args.workers,
-        "out": args.out,
-    }
+    overrides = given_values(EpsilonStudyConfig, args)  # the study and execution fields given
     if args.address and args.backend == "local":
         raise ConfigError("--address is a Ray cluster address; it needs --backend ray")
     if args.address and args.backend is None:
         overrides["backend"] = "ray"
     # Seeds given one way on the command line replace seeds given the other way in the file.
-    if overrides["seeds"] is not None:
+    if "seeds" in overrides:
         mapping.pop("n_seeds", None)
         mapping.pop("base_seed", None)
-    if overrides["n_seeds"] is not None or overrides["base_seed"] is not None:
+    if "n_seeds" in overrides or "base_seed" in overrides:
         mapping.pop("seeds", None)
-    mapping.update({k: v for k, v in overrides.items() if v is not None})
+    mapping.update(overrides)
     if "preset" not in mapping:
         raise ConfigError(
             "no game preset given: pass --preset NAME or --config FILE|PRESET "
             f"(config presets: {', '.join(preset_names())}), or no study option at all for "
             f"the {DEFAULT_EPSILON_CONFIG} study"
         )
-    from experiments.epsilon_study.tasks import EpsilonStudyConfig
-
     config = from_mapping(EpsilonStudyConfig, mapping, where=where)
     _check_game_preset(config.preset)
     from experiments.epsilon_study.tasks import check_methods

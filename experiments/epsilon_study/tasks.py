@@ -93,25 +93,67 @@ class EpsilonStudyConfig:
     out : output directory of the sweep.
     """
 
-    preset: str
+    preset: str = field(metadata={"help": "game preset name (equilibrium/presets.py)"})
     n_agents: tuple[int, ...] = field(
-        default=(10, 100, 1000), metadata={"range": (2, None), "min_items": 1}
+        default=(10, 100, 1000),
+        metadata={"range": (2, None), "min_items": 1, "metavar": "N", "help": "population sizes"},
     )
-    seeds: tuple[int, ...] = field(default=(), metadata={"range": (0, 2**63 - 1)})
-    n_seeds: int | None = field(default=None, metadata={"range": (1, None)})
-    base_seed: int = field(default=0, metadata={"range": (0, 2**63 - 1)})
+    seeds: tuple[int, ...] = field(
+        default=(),
+        metadata={"range": (0, 2**63 - 1), "metavar": "S", "help": "run seeds, e.g. 0 1 2 or 0-9"},
+    )
+    n_seeds: int | None = field(
+        default=None, metadata={"range": (1, None), "help": "number of seeds (instead of --seeds)"}
+    )
+    base_seed: int = field(
+        default=0,
+        metadata={"range": (0, 2**63 - 1), "help": "first seed with --n-seeds (default 0)"},
+    )
     settings: tuple[Setting, ...] = field(
-        default=("known", "distribution"), metadata={"min_items": 1}
+        default=("known", "distribution"),
+        metadata={
+            "min_items": 1,
+            "metavar": "SETTING",
+            "help": "known (initial states known, paper section 3) and/or distribution (section 4)",
+        },
     )
-    methods: tuple[str, ...] = field(default=("exact",), metadata={"min_items": 1})
-    rl_profile: Literal["quick", "full", "test"] = "quick"
-    rl_n_agents: tuple[int, ...] = field(default=(), metadata={"range": (2, None)})
-    rl_settings: tuple[Setting, ...] = ()
-    rl_n_seeds: int | None = field(default=None, metadata={"range": (1, None)})
-    fit_min_n: int = field(default=2, metadata={"range": (2, None)})
-    backend: Literal["local", "ray"] = "local"
-    workers: int = field(default=2, metadata={"range": (1, None)})
-    out: str = "results/epsilon"
+    methods: tuple[str, ...] = field(
+        default=("exact",),
+        metadata={
+            "min_items": 1,
+            "metavar": "M",
+            "help": "exact and/or RL methods by their registry names (agents/methods.py: ppo_hybrid, "
+            "ppo_options, ppo_residual, sac_residual, td3_residual, ...)",
+        },
+    )
+    rl_profile: Literal["quick", "full", "test"] = field(
+        default="quick", metadata={"help": "RL training budget (test: smoke)"}
+    )
+    rl_n_agents: tuple[int, ...] = field(
+        default=(), metadata={"range": (2, None), "metavar": "N", "help": "N values of the RL methods"}
+    )
+    rl_settings: tuple[Setting, ...] = field(
+        default=(), metadata={"metavar": "SETTING", "help": "settings of RL methods"}
+    )
+    rl_n_seeds: int | None = field(
+        default=None,
+        metadata={"range": (1, None), "help": "RL methods on the first K seeds only"},
+    )
+    fit_min_n: int = field(
+        default=2, metadata={"range": (2, None), "help": "smallest N of the log-log slope fits"}
+    )
+    # Where the runs execute, not what the study is (the CLI's "execution" options).
+    backend: Literal["local", "ray"] = field(
+        default="local", metadata={"cli_group": "execution", "help": "local process pool or Ray"}
+    )
+    workers: int = field(
+        default=2,
+        metadata={"range": (1, None), "cli_group": "execution", "help": "local worker processes / Ray CPUs"},
+    )
+    out: str = field(
+        default="results/epsilon",
+        metadata={"cli_group": "execution", "metavar": "DIR", "help": "output directory of the sweep"},
+    )
 
     def __post_init__(self) -> None:
         problems = []
