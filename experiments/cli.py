@@ -10,8 +10,9 @@ Commands and the functions they dispatch to (imported only when the command runs
 
 A command module may define ``add_arguments(parser)`` to add its own options to its subcommand;
 without it, ``solve`` / ``paper`` / ``render`` accept any extra arguments, passed on as
-``args.extra``. For ``epsilon`` the options below are defined here and resolved into an
-:class:`experiments.epsilon_study.EpsilonStudyConfig`, passed as ``args.study``: values given on the
+``args.extra``. For ``epsilon`` the options are the fields of
+:class:`experiments.epsilon_study.EpsilonStudyConfig` (one generated flag per field, see
+:func:`add_epsilon_arguments`), resolved into that config and passed as ``args.study``: values given on the
 command line override those of ``--config`` (a file or a preset of ``experiments/presets/``).
 Sweep-time options that are not part of the study itself stay on ``args``: ``address``,
 ``resume``, ``overwrite``, ``progress``. Without ``--config`` and without any study option

@@ -91,6 +91,10 @@ class EpsilonStudyConfig:
     fit_min_n : smallest N used in the log-log fits of ε against N (the analysis, not the runs).
     backend, workers : where the runs execute (see :func:`experiments.sweep.run_sweep`).
     out : output directory of the sweep.
+
+    Each field is one flag of ``collective-choice epsilon`` (``n_agents`` → ``--n-agents``), its help
+    and metavar in the field's metadata (:mod:`agents.dataclass_cli`); ``cli_group = "execution"``
+    marks the fields shown as execution options (they do not count as study options).
     """
 
     preset: str = field(metadata={"help": "game preset name (equilibrium/presets.py)"})
