@@ -182,12 +182,13 @@ def solve(config: SolveConfig) -> SolveReport:
     """Build the game and population of ``config`` and compute every fixed point."""
     pre = preset(config.preset)
     game = pre.game(**config.game.as_dict())
-    nonuniform = isinstance(game, NonuniformGame)
-    if nonuniform and (config.initial.as_dict() or config.population == "empirical"):
+    initial = config.initial.as_dict()
+    # section 5's P0 comes with the type weights, and an Empirical population would need each agent's type
+    if isinstance(game, NonuniformGame) and (initial or config.population == "empirical"):
         raise ConfigError(f"preset {config.preset!r} is nonuniform (section 5): its population is the preset's "
                           "Gaussian P0 with the type weights; [initial] overrides and --population empirical "
                           "are for the uniform presets")
-    distribution = pre.population() if nonuniform else pre.population(**config.initial.as_dict())
+    distribution = pre.population(**initial)
     if distribution.n != game.n:
         raise ConfigError(f"initial: the distribution has dimension {distribution.n}, the game "
                           f"has n = {game.n}")
@@ -199,7 +200,7 @@ def solve(config: SolveConfig) -> SolveReport:
     t0 = time.perf_counter()
     eqs = game.fixed_points(population, allow_empty=True)
     seconds = time.perf_counter() - t0
-    binary = binary_analysis(game, distribution) if game.l == 2 and not nonuniform else None
+    binary = binary_analysis(game, distribution) if game.l == 2 and _has_split_map(game) else None
     return SolveReport(config=config, preset=pre, game=game, population=population,
                        distribution=distribution, equilibria=eqs, binary=binary, seconds=seconds)
 
@@ -207,11 +208,19 @@ def solve(config: SolveConfig) -> SolveReport:
 # ---------------------------------------------------------------------------------------------
 # Text
 # ---------------------------------------------------------------------------------------------
+def _has_split_map(game) -> bool:
+    """``game`` has the split map λ ↦ F_s(λ) of sections 2–4: plotted by :func:`plot_fixed_point_map`
+    (l = 2, 3) and, for l = 2, analysed by the binary theory ξ₁₂, S(Σ0) (:func:`binary_analysis`)."""
+    return not isinstance(game, NonuniformGame)  # section 5's split map is G_p on the mean paths, not F_s(λ)
+
+
 def _m(game) -> str:
-    """M of a uniform game, or the (types, l) terminal weights and type weights of a NonuniformGame."""
-    if isinstance(game, NonuniformGame):
-        return f"{[_short(row) for row in game.M]} per type (weights {_short(game.weights)})"
-    return f"{game.M:g}"
+    """M, one number when the game has one type weighing every target alike, else the (types, l)
+    terminal weights M_θj and the type weights."""
+    M = game.type_arrays.M
+    if game.n_types == 1 and np.all(M == M.flat[0]):
+        return f"{M.flat[0]:g}"
+    return f"{[_short(row) for row in M]} per type (weights {_short(game.weights)})"
 
 
 def _vec(x, digits: int = 6) -> str:
@@ -360,8 +369,8 @@ def split_map_values(game, population, alpha: np.ndarray) -> np.ndarray:
 def plot_fixed_point_map(rep: SolveReport, path: str | Path, *, resolution: int = 90) -> Path | None:
     """The split map with its fixed points (l = 2) or its residual field on Δ_3 (l = 3)."""
     game, pop, eqs = rep.game, rep.population, rep.equilibria
-    if isinstance(game, NonuniformGame):
-        return None  # the split map of section 5 is G_p on the mean paths, not λ ↦ F_s(λ)
+    if not _has_split_map(game):
+        return None
     empirical = isinstance(pop, Empirical)
     title = f"{rep.config.preset}: {len(eqs)} fixed point(s)"
     if game.l == 2:
@@ -410,8 +419,8 @@ def main(args: argparse.Namespace) -> int:
     if not getattr(args, "no_plot", False):
         png = plot_fixed_point_map(rep, out / MAP_PNG)
         if png is None:
-            what = ("a nonuniform game (section 5)" if isinstance(rep.game, NonuniformGame)
-                    else f"l = {rep.game.l} targets")
+            what = (f"l = {rep.game.l} targets" if _has_split_map(rep.game)
+                    else "a nonuniform game (section 5)")
             print(f"(no fixed-point plot for {what})")
         else:
             written.append(png)
