@@ -77,24 +77,17 @@ class LearnConfig:
 
 # ---------------------------------------------------------------------------- problem
 def _preset(cfg: LearnConfig):
-    from equilibrium.presets import PRESETS, preset
-    from equilibrium.presets_nonuniform import NONUNIFORM_PRESETS, nonuniform_preset
+    from equilibrium.presets import preset
 
-    if cfg.preset in NONUNIFORM_PRESETS:
-        p = nonuniform_preset(cfg.preset)
-    elif cfg.preset in PRESETS:
-        p = preset(cfg.preset)
-    else:
-        raise ValueError(f"unknown preset {cfg.preset!r}")
+    p = preset(cfg.preset)  # a uniform or a nonuniform (section 5) preset
     game = p.game() if cfg.steps is None else p.game(steps=cfg.steps)
     return game, p.population()
 
 
 def _draw(game, pop, N: int, rng):
-    """(X0, agent_types or None): types first (nonuniform), then the states."""
-    from equilibrium import NonuniformGame
-
-    types = rng.choice(game.n_types, size=N, p=game.weights) if isinstance(game, NonuniformGame) else None
+    """(X0, agent_types or None): the types first (i.i.d. with the game's weights), then the states.
+    A one-type game draws no types (None: every agent has the type 0), so its draws are P0's alone."""
+    types = rng.choice(game.n_types, size=N, p=game.weights) if game.n_types > 1 else None
     return pop.sample(N, rng), types
 
 
@@ -206,11 +199,11 @@ def _run_shared(cfg, game, pop, N, seed, X0, types, algo: str, residual: str | N
     from agents.population import exploitability_callback
     from agents.profiles import profile as get_profile
     from agents.shared import SharedTask, train_shared
-    from equilibrium import NonuniformGame, expected_policy_exploitability
+    from equilibrium import expected_policy_exploitability
 
-    nonuniform = isinstance(game, NonuniformGame)
+    # the no-social shaping potential is a law without types: for a one-type game only (types None)
     task = SharedTask(N, preset=cfg.preset, observation=cfg.observation, steps=cfg.steps,
-                      shaping=None if nonuniform else "no_social", residual=residual)
+                      shaping="no_social" if types is None else None, residual=residual)
     prof = get_profile(cfg.profile)
     total = int(prof.shared_timesteps if cfg.timesteps is None else cfg.timesteps)
     every = cfg.eval_every or max(1, total // 10)
@@ -232,7 +225,7 @@ def _run_shared(cfg, game, pop, N, seed, X0, types, algo: str, residual: str | N
     learner = train_shared(task, cfg.profile, seed=seed, algo=algo, timesteps=total, callback=cb)
     f = learner.population_policy(agent_types=types, env=env)
     ev = evaluate_population(game, f, X0, types, observes_mean=obs_mean)
-    policy_for = (lambda t: learner.population_policy(agent_types=t, env=env)) if nonuniform else None
+    policy_for = (lambda t: learner.population_policy(agent_types=t, env=env)) if types is not None else None
     ex = expected_policy_exploitability(game, f, pop, N, np.random.default_rng([seed, 1]), samples=cfg.interim_draws,
                                         observes_mean=obs_mean, policy_for=policy_for)
     curve = {k: [row[k] for row in cb.curve] for k in ("train_steps", "mean_eps", "max_eps", "social_cost",
