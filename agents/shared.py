@@ -36,7 +36,6 @@ from pettingzoo.utils import BaseParallelWrapper
 
 from equilibrium import Empirical
 from equilibrium.presets import preset as get_preset
-from equilibrium.presets_nonuniform import NONUNIFORM_PRESETS, nonuniform_preset
 
 from . import _sb3
 from .evaluation import mean_ci
@@ -264,22 +263,21 @@ class SharedTask:
             raise ValueError(f"observation must be 'local' or 'mean', got {self.observation!r}")
         if self.residual not in (None, "mfg"):
             raise ValueError(f"residual must be None or 'mfg', got {self.residual!r}")
-        if self.residual is not None and self.nonuniform:
+        # the residual's base law and the shaping potentials take no agent types: one-type games only
+        several_types = self.n_types > 1  # also checks the preset name
+        if self.residual is not None and several_types:
             raise ValueError("residual='mfg' supports uniform presets only")
-        if self.nonuniform:
-            if self.shaping is not None:
-                raise ValueError(f"shaping must be None for a nonuniform preset ({self.preset!r}): the shaping "
-                                 f"potentials are uniform-game cost-to-go functions, got {self.shaping!r}")
-        else:
-            get_preset(self.preset)
+        if several_types and self.shaping is not None:
+            raise ValueError(f"shaping must be None for a nonuniform preset ({self.preset!r}): the shaping "
+                             f"potentials are uniform-game cost-to-go functions, got {self.shaping!r}")
 
     @property
-    def nonuniform(self) -> bool:
-        """The preset is a nonuniform (section 5) one."""
-        return self.preset in NONUNIFORM_PRESETS
+    def n_types(self) -> int:
+        """T, the number of agent types of the preset's game (1 for a uniform preset)."""
+        return self._preset().game().n_types
 
     def _preset(self):
-        return nonuniform_preset(self.preset) if self.nonuniform else get_preset(self.preset)
+        return get_preset(self.preset)  # a uniform or a nonuniform (section 5) preset
 
     def game(self):
         p = self._preset()
@@ -305,7 +303,7 @@ class SharedTask:
         from .policies import MFGPolicy, NoSocialPolicy
 
         game = self.game()
-        if self.nonuniform:
+        if game.n_types > 1:  # section 5: the types are redrawn at every reset (one type: nothing to draw)
             kw.setdefault("agent_types", "sample")
         env = collective_choice_v0.parallel_env(n_agents=self.n_agents, game=game,
                                                 population=self.population(), observation=self.observation, **kw)

@@ -33,8 +33,8 @@ def test_adapter_reproduces_the_env_rollout(task, algo, tmp_path):
     base = env.unwrapped
     X0 = task.population().sample(4, np.random.default_rng(1))
     X, U, _ = rollout_env(learner.policy(env), env, X0)
-    types = base.agent_types if task.nonuniform else None
-    kw = {"agent_types": types} if task.nonuniform else {}
+    types = base.agent_types if task.n_types > 1 else None
+    kw = {"agent_types": types} if task.n_types > 1 else {}
     f = learner.population_policy(agent_types=types)
     X2, U2 = policy_rollout(base.game, f, X0, **kw)
     # the env path decodes float32 observations (the residual base sees float32 states): 1e-5 relative
