@@ -442,7 +442,7 @@ class CollectiveChoiceDeviationEnv(gym.Env):
     def _oracle(self, X, U, agents, types):
         """(ExploitabilityResult, CeilingResult or None) of ``agents`` (None: all) from one backward sweep:
         the exact best response and, in a uniform game, the one-step ceiling (:mod:`equilibrium.oracle.ceiling`)."""
-        if isinstance(self.game, NonuniformGame):
+        if isinstance(self.game, NonuniformGame):  # the one-step ceiling is implemented for uniform games only
             return best_responses(self.game, trajectories=(X, U), agents=agents, agent_types=types), None
         ceil = one_step_ceiling(self.game, trajectories=(X, U), agents=agents)
         return ceil.exploitability, ceil

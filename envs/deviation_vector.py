@@ -287,7 +287,8 @@ class DeviationVectorEnv(VectorEnv):
                     others_sum[:, b] = Xb.sum(axis=1) - Xb[:, d[b]]
                     Xd[:, b], Ud[:, b] = Xb[:, d[b]], Ub[:, d[b]]
             z0 = (X0.sum(axis=1) - X0d) / (N - 1)
-            if self.oracle and not isinstance(game, NonuniformGame):  # one sweep: best responses and the ceiling
+            # one sweep: best responses and the one-step ceiling (implemented for uniform games only)
+            if self.oracle and not isinstance(game, NonuniformGame):
                 c = deviator_ceiling(game, Xd, Ud, others_sum, N)
                 eq_cost, br = c.exploitability.equilibrium_cost, _oracle_keys(c.exploitability)
                 br.update(_ceiling_keys(c))
