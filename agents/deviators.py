@@ -243,6 +243,9 @@ class DeviationTask:
             ``hybrid_scale`` / √(N − 1) (:class:`~agents.hybrid.HybridTargetResidual`; one Box action,
             any algorithm). Needs ``residual=None``, ``shaping=False``, ``features=False`` and
             ``target_options=False``.
+        hybrid_value: with ``hybrid``, the observation also carries the model-based value features of
+            :mod:`agents.hybrid_value` (each target's one-step-ceiling cost against the others' mean
+            path predicted causally from x̄_0, x̄_1; ``ppo_hybrid_value``).
     """
 
     n_agents: int
@@ -264,6 +267,7 @@ class DeviationTask:
     hybrid_hold: int = 10
     hybrid_decision_step: int = 1
     hybrid_plan: bool = False
+    hybrid_value: bool = False
 
     def __post_init__(self):
         if isinstance(self.n_agents, bool) or not isinstance(self.n_agents, int) or self.n_agents < 2:
@@ -286,6 +290,8 @@ class DeviationTask:
                              f"features=False and target_options=False, got residual={self.residual!r}, "
                              f"shaping={self.shaping!r}, features={self.features!r}, "
                              f"target_options={self.target_options!r}")
+        if self.hybrid_value and not self.hybrid:
+            raise ValueError("hybrid_value=True needs hybrid=True")
 
     def game(self):
         from equilibrium.presets import preset as get_preset
@@ -319,7 +325,8 @@ class DeviationTask:
             from .hybrid import HybridTargetResidual
 
             return HybridTargetResidual(env, scale=self.hybrid_scale, hold=self.hybrid_hold,
-                                        decision_step=self.hybrid_decision_step, plan=self.hybrid_plan)
+                                        decision_step=self.hybrid_decision_step, plan=self.hybrid_plan,
+                                        value_features=self.hybrid_value)
         if learner_action and self.residual is not None:
             env = ResidualAction(env, self.residual_scale, base=self.residual)
         if self.features:

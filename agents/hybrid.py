@@ -68,20 +68,23 @@ def choose_targets(scores: np.ndarray, eq_target: np.ndarray, stay_bias: float) 
     return np.argmax(s, axis=1)
 
 
-def observation_size(n: int, l: int) -> int:
-    """Length of the hybrid observation (module docstring)."""
-    return 4 * n + 1 + 2 * l
+def observation_size(n: int, l: int, *, value_features: bool = False) -> int:
+    """Length of the hybrid observation (module docstring; + 2 l with ``value_features``)."""
+    return 4 * n + 1 + 2 * l + (2 * l if value_features else 0)
 
 
 def hybrid_observations(x: np.ndarray, k: int, K: int, gaps: np.ndarray, chosen: np.ndarray,
-                        eq_target: np.ndarray, l: int) -> np.ndarray:
+                        eq_target: np.ndarray, l: int, values: np.ndarray | None = None) -> np.ndarray:
     """(B, d) float32 observations of B episodes at step k (module docstring).
 
     ``x`` (B, n) own states; ``gaps`` (K+1, B, n) √(N − 1)(z_k − x̂_k); ``chosen`` (B,) chosen targets
-    (−1 before the decision); ``eq_target`` (B,) equilibrium targets.
+    (−1 before the decision); ``eq_target`` (B,) equilibrium targets; ``values`` (B, 2 l) the value
+    features of :mod:`agents.hybrid_value` (appended last), or None.
     """
     B, n = x.shape
-    o = np.zeros((B, observation_size(n, l)), dtype=np.float32)
+    o = np.zeros((B, observation_size(n, l, value_features=values is not None)), dtype=np.float32)
+    if values is not None:
+        o[:, 4 * n + 1 + 2 * l:] = values
     o[:, :n] = x
     o[:, n] = k / K
     o[:, n + 1:2 * n + 1] = gaps[k]
@@ -107,10 +110,13 @@ class HybridTargetResidual(gym.Wrapper):
         plan: one decision per episode: the action at k_d holds the target scores and the corrections of
             every block (``Box(l + m B)``, B = ⌈(K − k_d)/hold⌉), played open loop to the horizon (the
             env is deterministic given X0, so an open-loop plan chosen once x̄_1 is seen loses nothing).
+        value_features: append the 2 l model-based value features of :mod:`agents.hybrid_value`
+            (computed at k = 1 from x_0, x_1, x̄_0, x̄_1 only; needs ``decision_step`` = 1).
     """
 
     def __init__(self, env: gym.Env, *, scale: float = 0.1, hold: int = 10, decision_step: int = 1,
-                 stay_bias: float = STAY_BIAS, plan: bool = False):
+                 stay_bias: float = STAY_BIAS, plan: bool = False,
+                 value_features: bool = False):
         super().__init__(env)
         from envs.deviation import CollectiveChoiceDeviationEnv
 
@@ -129,7 +135,11 @@ class HybridTargetResidual(gym.Wrapper):
             raise ValueError(f"decision_step must be 0 or 1, got {decision_step!r}")
         if not (isinstance(stay_bias, int | float) and stay_bias >= 0):
             raise ValueError(f"stay_bias must be >= 0, got {stay_bias!r}")
+        if value_features and decision_step != 1:
+            raise ValueError(f"value_features needs decision_step=1 (x̄_1 observed), got {decision_step!r}")
         game = base.game
+        self.value_features = bool(value_features)
+        self._values = None
         self.n, self.m, self.l, self.K = game.n, game.m, game.l, game.steps
         N = base.n_agents
         self.rho = float(scale) / np.sqrt(N - 1)
@@ -141,10 +151,11 @@ class HybridTargetResidual(gym.Wrapper):
         self.blocks = -(-(self.K - self.decision_step) // self.hold)
         width = self.l + self.m * (self.blocks if self.plan else 1)
         self.action_space = gym.spaces.Box(-1.0, 1.0, shape=(width,), dtype=np.float32)
-        size = observation_size(self.n, self.l)
+        size = observation_size(self.n, self.l, value_features=self.value_features)
         low, high = np.full(size, -np.inf, dtype=np.float32), np.full(size, np.inf, dtype=np.float32)
         low[self.n], high[self.n] = 0.0, 1.0
-        low[4 * self.n + 1:], high[4 * self.n + 1:] = 0.0, 1.0
+        low[4 * self.n + 1:4 * self.n + 1 + 2 * self.l] = 0.0
+        high[4 * self.n + 1:4 * self.n + 1 + 2 * self.l] = 1.0
         self.observation_space = gym.spaces.Box(low, high, dtype=np.float32)
         self._target: int | None = None
         self._done = True
@@ -167,7 +178,7 @@ class HybridTargetResidual(gym.Wrapper):
         base = self.env.unwrapped
         chosen = np.array([-1 if self._target is None else self._target])
         return hybrid_observations(base.state[None], base.k, self.K, self._gap[:, None], chosen,
-                                   np.array([self._eq_target]), self.l)[0]
+                                   np.array([self._eq_target]), self.l, self._values)[0]
 
     def _play(self, u_scaled: np.ndarray):
         """One env step with the scaled action; returns (relative reward, terminated, info)."""
@@ -186,6 +197,15 @@ class HybridTargetResidual(gym.Wrapper):
         while base.k < self.decision_step:  # equilibrium law before the decision
             r, _, _ = self._play(base.equilibrium_action())
             self._pre_reward += r
+        if self.value_features:  # causal: own x_0, x_1 and the others' means z_0, z_1 only
+            from .hybrid_value import value_costs, value_features
+
+            N, eqt = base.n_agents, np.array([self._eq_target])
+            X = base.trajectories[0]
+            xbar = (N - 1) / N * self._others[:2] + X[:2, base.deviator] / N
+            costs = value_costs(base.game, base.equilibrium, n_agents=N, x0=X[0, base.deviator], x1=base.state,
+                                xbar0=xbar[0], xbar1=xbar[1], eq_target=eqt)
+            self._values = value_features(costs, eqt)
         self._done = False
         return self._obs(), info
 

@@ -47,7 +47,7 @@ class HybridModel:
     def choose(self, obs: np.ndarray, deterministic: bool = True):
         """((B, l) scores, (B,) targets) for raw observations (B, d) at the decision."""
         scores, _ = self.chooser.predict(self._norm(self.chooser_norm, obs), deterministic=deterministic)
-        eq = np.argmax(obs[:, 4 * self.n + 1 + self.l:], axis=1)
+        eq = np.argmax(obs[:, 4 * self.n + 1 + self.l:4 * self.n + 1 + 2 * self.l], axis=1)
         return scores, choose_targets(scores, eq, self.stay_bias)
 
     def predict(self, obs, state=None, episode_start=None, deterministic: bool = True):

@@ -56,7 +56,9 @@ class HybridPlanVecEnv(VecEnv):
         self.N = venv.n_agents
         self.rho, self.hold, self.blocks = single.rho, single.hold, single.blocks
         self.decision_step, self.stay_bias = single.decision_step, single.stay_bias
-        assert single.observation_space.shape == (observation_size(self.n, self.l),)
+        self.value_features = single.value_features
+        assert single.observation_space.shape == (observation_size(self.n, self.l,
+                                                                    value_features=self.value_features),)
         if mode not in self.MODES:
             raise ValueError(f"mode must be one of {self.MODES}, got {mode!r}")
         if (mode == "correct") != (chooser is not None):
@@ -79,6 +81,17 @@ class HybridPlanVecEnv(VecEnv):
         self._eq_target = np.asarray(info["equilibrium_target"], dtype=np.int64)
         xhat = v.equilibrium.mean_path
         self._gaps = np.sqrt(self.N - 1) * (v.others_sum / (self.N - 1) - xhat[:, None, :])
+        self._values = None
+        if self.value_features:  # causal: own x_0, x_1 and the means x̄_0, x̄_1 only (agents.hybrid_value)
+            from .hybrid_value import value_costs, value_features
+
+            B = self.num_envs
+            x0 = v.episode_initial_states[np.arange(B), v.deviator]
+            x1 = v.state
+            S = v.others_sum
+            costs = value_costs(v.game, v.equilibrium, n_agents=self.N, x0=x0, x1=x1, xbar0=(S[0] + x0) / self.N,
+                                xbar1=(S[1] + x1) / self.N, eq_target=self._eq_target)
+            self._values = value_features(costs, self._eq_target)
         obs = self._obs(np.full(self.num_envs, -1))
         if self.mode == "correct":  # the target is chosen first; the corrector sees it
             self._chosen = np.asarray(self.chooser(obs), dtype=np.int64)
@@ -87,7 +100,7 @@ class HybridPlanVecEnv(VecEnv):
 
     def _obs(self, chosen: np.ndarray) -> np.ndarray:
         v = self.venv
-        return hybrid_observations(v.state, v.k, self.K, self._gaps, chosen, self._eq_target, self.l)
+        return hybrid_observations(v.state, v.k, self.K, self._gaps, chosen, self._eq_target, self.l, self._values)
 
     def reset(self):
         return self._new_batch()

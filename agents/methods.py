@@ -13,6 +13,7 @@ in learner decisions).
 | name            | algorithm | task form                                                       |
 |-----------------|-----------|-----------------------------------------------------------------|
 | ``ppo_hybrid``  | PPO       | target switch at k = 1 + held residual on that target's law (default) |
+| ``ppo_hybrid_value`` | PPO | the hybrid form; chooser with causal value features (agents.hybrid_value) |
 | ``sac_hybrid``  | SAC       | the same hybrid form                                            |
 | ``td3_hybrid``  | TD3       | the same hybrid form                                            |
 | ``ppo_options`` | PPO       | target options: one target choice per episode                    |
@@ -83,6 +84,9 @@ _CONTROL = {"residual": None, "action_scale": 50.0, "shaping": True, "features":
 METHODS: dict[str, RLMethod] = {m.name: m for m in (
     RLMethod("ppo_hybrid", "ppo", HYBRID_FORM,
              "PPO: target switch at k = 1 and a held residual on the chosen target's equilibrium law"),
+    RLMethod("ppo_hybrid_value", "ppo", {**HYBRID_FORM, "hybrid_value": True},
+             "ppo_hybrid with model-based value features: each target's cost-to-go against the others' mean "
+             "path predicted causally from x̄_0, x̄_1"),
     RLMethod("sac_hybrid", "sac", HYBRID_FORM, "SAC on the hybrid form"),
     RLMethod("td3_hybrid", "td3", HYBRID_FORM, "TD3 on the hybrid form"),
     RLMethod("ppo_options", "ppo", TARGET_OPTIONS_FORM, "PPO over target options (one choice per episode)"),
