@@ -15,9 +15,11 @@ observes and from the game's model (a learner with model-based value features, l
        Σ_{j ≥ 1} π_j (g^j_1 − g^0_1) = z_1 − Φ_1 z_0 − g^0_1,
 
    n equations in the l − 1 unknowns π_1 … π_{l−1}: solved by least squares (the pseudo-inverse of
-   G = [g^j_1 − g^0_1]_{j≥1}, n × (l − 1)). The split is identified when rank G = l − 1 (n = 2,
-   l = 2 or 3 on the presets), and then the predicted path equals the realized one (the others do not
-   react to the deviator); otherwise it is the minimum-norm split, a prediction, not the truth.
+   G = [g^j_1 − g^0_1]_{j≥1}, n × (l − 1)). The split is identified when rank G = l − 1, and then the
+   predicted path equals the realized one (the others do not react to the deviator): ``paper_binary``
+   (n = 2, l = 2, rank 1). Otherwise the minimum-norm split is a prediction, not the truth:
+   ``paper_three_targets`` has m = 1, so g^j_1 = −Bd k^j_0 all lie along Bd and rank G = 1 < 2 (the
+   predicted target costs are then within ≈ 0.5 % of the hindsight ones on 256 sampled episodes).
    z_k = (N x̄_k − x_k)/(N − 1) is computed from the observed x̄_k and the own state x_k.
 2. **The cost-to-go of each target against that path.** J^j = the cost of "the equilibrium control
    at k = 0, then the best response towards p_j from k = 1 on, tracking the predicted path": the
