@@ -85,8 +85,12 @@ class HybridModel:
 
 
 def with_target(obs: np.ndarray, target: np.ndarray, n: int, l: int) -> np.ndarray:
-    """Observations (B, d) with the chosen-target one-hot set to ``target`` (B,)."""
+    """The corrector's view of observations (B, d): the chosen-target one-hot set to ``target`` (B,), and the
+    value features of ``ppo_hybrid_value`` (:mod:`agents.hybrid_value`, the columns after the 4 n + 1 + 2 l
+    of the hybrid observation) zeroed: they serve the target choice, and the corrector of both recipes sees
+    the same inputs."""
     out = np.array(obs, dtype=np.float32, copy=True)
+    out[:, 4 * n + 1 + 2 * l:] = 0.0
     out[:, 4 * n + 1:4 * n + 1 + l] = 0.0
     out[np.arange(out.shape[0]), 4 * n + 1 + target] = 1.0
     return out

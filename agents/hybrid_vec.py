@@ -22,6 +22,7 @@ from gymnasium.vector import AutoresetMode
 from stable_baselines3.common.vec_env import VecEnv
 
 from .hybrid import choose_targets, hybrid_observations, observation_size
+from .hybrid_train import with_target
 
 __all__ = ["HybridPlanVecEnv"]
 
@@ -35,7 +36,8 @@ class HybridPlanVecEnv(VecEnv):
         seed: seed of the first batch (slot b: seed + b), or None.
         mode: "joint" (the wrapper's whole action: scores and corrections), "choose" (the action is the l
             target scores, the corrections are 0: the target-choice stage) or "correct" (the action is the
-            m B corrections; the target is ``chooser(obs)`` (B,) and the observation carries its one-hot).
+            m B corrections; the target is ``chooser(obs)`` (B,) and the observation carries its one-hot, the
+            value features zeroed: :func:`~agents.hybrid_train.with_target`).
         chooser: with "correct", a function (B, d) raw observations → (B,) targets.
     """
 
@@ -95,7 +97,7 @@ class HybridPlanVecEnv(VecEnv):
         obs = self._obs(np.full(self.num_envs, -1))
         if self.mode == "correct":  # the target is chosen first; the corrector sees it
             self._chosen = np.asarray(self.chooser(obs), dtype=np.int64)
-            obs = self._obs(self._chosen)
+            obs = with_target(self._obs(self._chosen), self._chosen, self.n, self.l)
         return obs
 
     def _obs(self, chosen: np.ndarray) -> np.ndarray:
@@ -124,6 +126,8 @@ class HybridPlanVecEnv(VecEnv):
             b = (v.k - self.decision_step) // self.hold
             _, _, _, _, info = v.step(v.equilibrium_action(target=target) + corr[:, b])
         final_obs = self._obs(target)
+        if self.mode == "correct":
+            final_obs = with_target(final_obs, target, self.n, self.l)
         gain = np.asarray(info["gain"], dtype=np.float64)
         infos = [{"terminal_observation": final_obs[b], "episode": {"r": float(gain[b]), "l": 1, "t": 0.0},
                   "option": int(target[b])} for b in range(B)]

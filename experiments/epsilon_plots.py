@@ -113,8 +113,8 @@ def plot_rl_vs_n(analysis: Any, path: str | Path) -> Path | None:
     if not rl:
         return None
     fig, (ax_gain, ax_share) = _figure(size=(11.0, 4.5), ncols=2)
-    colors = {"ppo_hybrid": "tab:red", "sac_hybrid": "tab:purple", "td3_hybrid": "tab:brown",
-              "ppo_options": "tab:green", "ppo_residual": "tab:orange"}
+    colors = {"ppo_hybrid": "tab:red", "ppo_hybrid_value": "tab:blue", "sac_hybrid": "tab:purple",
+              "td3_hybrid": "tab:brown", "ppo_options": "tab:green", "ppo_residual": "tab:orange"}
     styles = {"known": ("o", "-"), "distribution": ("s", "--")}
     exact_done = set()
     for (method, setting) in sorted({(r["method"], r["setting"]) for r in rl}):
