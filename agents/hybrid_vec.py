@@ -39,6 +39,13 @@ class HybridPlanVecEnv(VecEnv):
             m B corrections; the target is ``chooser(obs)`` (B,) and the observation carries its one-hot, the
             value features zeroed: :func:`~agents.hybrid_train.with_target`).
         chooser: with "correct", a function (B, d) raw observations → (B,) targets.
+
+    With ``mode="correct"`` and a ``hybrid_value`` task (``ppo_hybrid_value``, whose chooser switches
+    target in some episodes), the reward is the gain over the chosen target's *uncorrected* law,
+    J(j, a = 0) − J(j, a), from a second vector env playing the same episodes (same seeds) with zero
+    corrections: a per-episode baseline that does not depend on the corrections (the chooser is frozen),
+    so the optimal corrections are unchanged, while the switch's own gain (independent of the corrections
+    and 10–10³ times larger than theirs) no longer enters the corrector's policy-gradient estimate as noise.
     """
 
     MODES = ("joint", "choose", "correct")
@@ -66,6 +73,10 @@ class HybridPlanVecEnv(VecEnv):
         if (mode == "correct") != (chooser is not None):
             raise ValueError("chooser is required with mode='correct' and only then")
         self.mode, self.chooser = mode, chooser
+        self._ref = None
+        if mode == "correct" and self.value_features:  # the corrector's baseline episodes (class docstring)
+            self._ref = DeviationVectorEnv(int(num_envs), task.n_agents, **task.env_kwargs(oracle=False),
+                                           autoreset_mode=AutoresetMode.DISABLED)
         width = {"joint": self.l + self.m * self.blocks, "choose": self.l, "correct": self.m * self.blocks}[mode]
         space = gym.spaces.Box(-1.0, 1.0, shape=(width,), dtype=np.float32)
         super().__init__(int(num_envs), single.observation_space, space)
@@ -77,9 +88,15 @@ class HybridPlanVecEnv(VecEnv):
     def _new_batch(self) -> np.ndarray:
         v = self.venv
         _, info = v.reset(seed=self._seed_next)
+        if self._ref is not None:  # the same episodes (same seeds, generators advancing alike)
+            self._ref.reset(seed=self._seed_next)
+            if not np.array_equal(self._ref.episode_initial_states, v.episode_initial_states):
+                raise RuntimeError("the corrector's baseline episodes diverged from the training episodes")
         self._seed_next = None  # later batches: each slot's generator continues
         while v.k < self.decision_step:  # equilibrium laws before the decision
             v.step(v.equilibrium_action())
+            if self._ref is not None:
+                self._ref.step(self._ref.equilibrium_action())
         self._eq_target = np.asarray(info["equilibrium_target"], dtype=np.int64)
         xhat = v.equilibrium.mean_path
         self._gaps = np.sqrt(self.N - 1) * (v.others_sum / (self.N - 1) - xhat[:, None, :])
@@ -125,10 +142,15 @@ class HybridPlanVecEnv(VecEnv):
         while v.k < self.K:
             b = (v.k - self.decision_step) // self.hold
             _, _, _, _, info = v.step(v.equilibrium_action(target=target) + corr[:, b])
+        gain = np.asarray(info["gain"], dtype=np.float64)
+        if self._ref is not None:  # reward relative to the chosen target's uncorrected law
+            r = self._ref
+            while r.k < self.K:
+                _, _, _, _, rinfo = r.step(r.equilibrium_action(target=target))
+            gain = gain - np.asarray(rinfo["gain"], dtype=np.float64)
         final_obs = self._obs(target)
         if self.mode == "correct":
             final_obs = with_target(final_obs, target, self.n, self.l)
-        gain = np.asarray(info["gain"], dtype=np.float64)
         infos = [{"terminal_observation": final_obs[b], "episode": {"r": float(gain[b]), "l": 1, "t": 0.0},
                   "option": int(target[b])} for b in range(B)]
         obs = self._new_batch()
@@ -137,6 +159,8 @@ class HybridPlanVecEnv(VecEnv):
     # ------------------------------------------------------------------ VecEnv plumbing
     def close(self) -> None:
         self.venv.close()
+        if self._ref is not None:
+            self._ref.close()
 
     def _indices(self, indices):
         if indices is None:

@@ -136,3 +136,28 @@ def test_chooser_with_value_features_learns_to_switch():
     assert 20 <= switch.sum() <= 380  # the instance has switches to learn
     assert np.mean(target[switch] == best[switch]) >= 0.8
     assert np.mean(target[~switch] != ev._eq_target[~switch]) <= 0.05
+
+
+def test_corrector_reward_is_the_gain_over_the_uncorrected_chosen_law():
+    """ppo_hybrid_value's correct stage: reward = J(j, 0) − J(j, a), each from the single wrapper's own
+    episode (same seed) played with zero and with the given corrections towards the same target j."""
+    from agents.hybrid_vec import HybridPlanVecEnv
+
+    task = DeviationTask(n_agents=3, steps=30, **VALUE_FORM)
+    B = 3
+    venv = HybridPlanVecEnv(task, B, seed=4, mode="correct", chooser=lambda obs: np.array([1, 0, 1]))
+    venv.reset()
+    a = np.random.default_rng(0).uniform(-1, 1, size=(B, *venv.action_space.shape))
+    venv.step_async(a)
+    _, rewards, _, _ = venv.step_wait()
+    single = task.make_env(oracle=False, dtype=np.float64)
+    for b, j in enumerate([1, 0, 1]):
+        gains = []
+        for corr in (np.zeros(a.shape[1]), a[b]):
+            single.reset(seed=4 + b)
+            scores = np.full(2, -1.0)
+            scores[j] = 1.0
+            _, _, done, _, info = single.step(np.concatenate([scores, corr]))
+            assert done and info["option"] == j
+            gains.append(info["gain"])
+        assert rewards[b] == pytest.approx(gains[1] - gains[0], rel=1e-4, abs=1e-6 * info["equilibrium_cost"])
