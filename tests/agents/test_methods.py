@@ -23,7 +23,8 @@ def test_every_method_resolves_in_every_profile():
             json.dumps(r)  # JSON-friendly
             assert r["method"] == name and r["task"]["n_agents"] == 3
             assert r["timesteps"] == PROFILES[prof].timesteps[r["budget_key"]]
-        assert task.hybrid == (name.endswith("_hybrid"))
+        assert task.hybrid == ("_hybrid" in name)  # <algo>_hybrid, <algo>_hybrid_<variant>
+        assert task.hybrid_value == name.endswith("_hybrid_value")
 
 
 def test_names_mean_one_thing_everywhere():
