@@ -52,13 +52,15 @@ def test_cli_flags_are_the_dataclass_fields():
         RLExperiment(method="nope")
 
 
-def test_saved_deviator_records_its_full_recipe(tmp_path):
-    dev = methods.train_method("ppo_hybrid", DeviationTask(n_agents=2, steps=20), "test", seed=0)
-    assert dev.method == "ppo_hybrid"
+@pytest.mark.parametrize("name", ["ppo_hybrid", "ppo_hybrid_value"])
+def test_saved_deviator_records_its_full_recipe(tmp_path, name):
+    dev = methods.train_method(name, DeviationTask(n_agents=2, steps=20), "test", seed=0)
+    assert dev.method == name
     assert dev.recipe["algo_kwargs"] == PROFILES["test"].kwargs("ppo_hybrid")
     dev.save(tmp_path / "d")
     meta = json.loads((tmp_path / "d" / "meta.json").read_text())
-    assert meta["method"] == "ppo_hybrid" and meta["recipe"]["algo_kwargs"]["n_steps"] == 4
+    assert meta["method"] == name and meta["recipe"]["algo_kwargs"]["n_steps"] == 4
+    assert meta["task"]["hybrid_value"] == (name == "ppo_hybrid_value")
     back = Deviator.load(tmp_path / "d")
     env = dev.task.make_env()
     obs, _ = env.reset(seed=5)
