@@ -16,6 +16,10 @@ bandit on the vectorized env (:class:`~agents.hybrid_vec.HybridPlanVecEnv`, B ep
    chosen target's law, observing the chosen target, exploring with std e^``log_std_init`` (small: the
    attainable correction is a few % of the action box).
 
+``ppo_hybrid_value`` (``DeviationTask.hybrid_value``) is the same recipe with the chooser observing the
+causal model-based value features of :mod:`agents.hybrid_value` and the corrector rewarded relative to
+the chosen target's uncorrected law (:class:`~agents.hybrid_vec.HybridPlanVecEnv`, ``mode="correct"``).
+
 :class:`HybridModel` combines the two into the joint action of the single-env wrapper (scores, then
 corrections), so the deviator is evaluated, saved and loaded like any other
 (:class:`~agents.deviators.Deviator`); its meta records both stages' budgets.
