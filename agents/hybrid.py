@@ -54,7 +54,8 @@ from __future__ import annotations
 import gymnasium as gym
 import numpy as np
 
-__all__ = ["STAY_BIAS", "HybridTargetResidual", "choose_targets", "hybrid_observations", "observation_size"]
+__all__ = ["STAY_BIAS", "HybridTargetResidual", "choose_targets", "hybrid_observations", "observation_size",
+           "with_target"]
 
 
 STAY_BIAS = 0.5
@@ -96,6 +97,18 @@ def hybrid_observations(x: np.ndarray, k: int, K: int, gaps: np.ndarray, chosen:
     o[rows[has], 4 * n + 1 + chosen[has]] = 1.0
     o[rows, 4 * n + 1 + l + eq_target] = 1.0
     return o
+
+
+def with_target(obs: np.ndarray, target: np.ndarray, n: int, l: int) -> np.ndarray:
+    """The corrector's view of observations (B, d): the chosen-target one-hot set to ``target`` (B,), and the
+    value features of ``ppo_hybrid_value`` (:mod:`agents.hybrid_value`, the columns after the 4 n + 1 + 2 l
+    of the hybrid observation) zeroed: they serve the target choice, and the corrector of both recipes sees
+    the same inputs."""
+    out = np.array(obs, dtype=np.float32, copy=True)
+    out[:, 4 * n + 1 + 2 * l:] = 0.0
+    out[:, 4 * n + 1:4 * n + 1 + l] = 0.0
+    out[np.arange(out.shape[0]), 4 * n + 1 + target] = 1.0
+    return out
 
 
 class HybridTargetResidual(gym.Wrapper):

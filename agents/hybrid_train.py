@@ -32,7 +32,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .hybrid import STAY_BIAS, choose_targets
+from .hybrid import STAY_BIAS, choose_targets, with_target
 
 __all__ = ["HybridModel", "train_hybrid"]
 
@@ -86,18 +86,6 @@ class HybridModel:
             norms.append(vn)
         return cls(PPO.load(d / "chooser.zip", device="cpu"), norms[0], PPO.load(d / "corrector.zip", device="cpu"),
                    norms[1], n=n, l=l, stay_bias=stay_bias)
-
-
-def with_target(obs: np.ndarray, target: np.ndarray, n: int, l: int) -> np.ndarray:
-    """The corrector's view of observations (B, d): the chosen-target one-hot set to ``target`` (B,), and the
-    value features of ``ppo_hybrid_value`` (:mod:`agents.hybrid_value`, the columns after the 4 n + 1 + 2 l
-    of the hybrid observation) zeroed: they serve the target choice, and the corrector of both recipes sees
-    the same inputs."""
-    out = np.array(obs, dtype=np.float32, copy=True)
-    out[:, 4 * n + 1 + 2 * l:] = 0.0
-    out[:, 4 * n + 1:4 * n + 1 + l] = 0.0
-    out[np.arange(out.shape[0]), 4 * n + 1 + target] = 1.0
-    return out
 
 
 def train_hybrid(task, kw: dict, *, n_envs: int, total: int, seed: int, norm_reward: bool, verbose: int = 0,

@@ -21,8 +21,7 @@ import numpy as np
 from gymnasium.vector import AutoresetMode
 from stable_baselines3.common.vec_env import VecEnv
 
-from .hybrid import choose_targets, hybrid_observations, observation_size
-from .hybrid_train import with_target
+from .hybrid import choose_targets, hybrid_observations, observation_size, with_target
 
 __all__ = ["HybridPlanVecEnv"]
 
@@ -37,7 +36,7 @@ class HybridPlanVecEnv(VecEnv):
         mode: "joint" (the wrapper's whole action: scores and corrections), "choose" (the action is the l
             target scores, the corrections are 0: the target-choice stage) or "correct" (the action is the
             m B corrections; the target is ``chooser(obs)`` (B,) and the observation carries its one-hot, the
-            value features zeroed: :func:`~agents.hybrid_train.with_target`).
+            value features zeroed: :func:`~agents.hybrid.with_target`).
         chooser: with "correct", a function (B, d) raw observations → (B,) targets.
 
     With ``mode="correct"`` and a ``hybrid_value`` task (``ppo_hybrid_value``, whose chooser switches
