@@ -103,7 +103,8 @@ def test_single_wrapper_and_vector_env_carry_the_same_value_features():
 
 def test_chooser_with_value_features_learns_to_switch():
     """PPO over the target scores (the ppo_hybrid choose stage, quick hyper-parameters, 6144 decisions,
-    K = 30, N = 2) learns to switch where the hindsight ceiling switches and to stay elsewhere."""
+    K = 30, N = 2) learns to switch where the hindsight ceiling switches and to stay elsewhere. (Measured
+    without the value features, the same recipe takes 55 % of those switches: the bar of 80 % fails.)"""
     from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import VecNormalize
 
