@@ -16,6 +16,10 @@ bandit on the vectorized env (:class:`~agents.hybrid_vec.HybridPlanVecEnv`, B ep
    chosen target's law, observing the chosen target, exploring with std e^``log_std_init`` (small: the
    attainable correction is a few % of the action box).
 
+``ppo_hybrid_value`` (``DeviationTask.hybrid_value``) is the same recipe with the chooser observing the
+causal model-based value features of :mod:`agents.hybrid_value` and the corrector rewarded relative to
+the chosen target's uncorrected law (:class:`~agents.hybrid_vec.HybridPlanVecEnv`, ``mode="correct"``).
+
 :class:`HybridModel` combines the two into the joint action of the single-env wrapper (scores, then
 corrections), so the deviator is evaluated, saved and loaded like any other
 (:class:`~agents.deviators.Deviator`); its meta records both stages' budgets.
@@ -28,7 +32,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .hybrid import STAY_BIAS, choose_targets
+from .hybrid import STAY_BIAS, choose_targets, with_target
 
 __all__ = ["HybridModel", "train_hybrid"]
 
@@ -47,7 +51,7 @@ class HybridModel:
     def choose(self, obs: np.ndarray, deterministic: bool = True):
         """((B, l) scores, (B,) targets) for raw observations (B, d) at the decision."""
         scores, _ = self.chooser.predict(self._norm(self.chooser_norm, obs), deterministic=deterministic)
-        eq = np.argmax(obs[:, 4 * self.n + 1 + self.l:], axis=1)
+        eq = np.argmax(obs[:, 4 * self.n + 1 + self.l:4 * self.n + 1 + 2 * self.l], axis=1)
         return scores, choose_targets(scores, eq, self.stay_bias)
 
     def predict(self, obs, state=None, episode_start=None, deterministic: bool = True):
@@ -82,14 +86,6 @@ class HybridModel:
             norms.append(vn)
         return cls(PPO.load(d / "chooser.zip", device="cpu"), norms[0], PPO.load(d / "corrector.zip", device="cpu"),
                    norms[1], n=n, l=l, stay_bias=stay_bias)
-
-
-def with_target(obs: np.ndarray, target: np.ndarray, n: int, l: int) -> np.ndarray:
-    """Observations (B, d) with the chosen-target one-hot set to ``target`` (B,)."""
-    out = np.array(obs, dtype=np.float32, copy=True)
-    out[:, 4 * n + 1:4 * n + 1 + l] = 0.0
-    out[np.arange(out.shape[0]), 4 * n + 1 + target] = 1.0
-    return out
 
 
 def train_hybrid(task, kw: dict, *, n_envs: int, total: int, seed: int, norm_reward: bool, verbose: int = 0,
