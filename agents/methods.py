@@ -101,7 +101,7 @@ METHODS: dict[str, RLMethod] = {m.name: m for m in (
 )}
 """Every registered method by name (module docstring)."""
 
-DEFAULT_METHOD = "ppo_hybrid"
+DEFAULT_METHOD = "ppo_hybrid_value"
 
 _RENAMED = {"ppo": "ppo_residual (the ε study's) or ppo_control (agents.rl_table's)", "sac": "sac_residual",
             "td3": "td3_residual"}

@@ -278,7 +278,7 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m agents.rl_table", description=__doc__.split("\n\n")[0])
     ap.add_argument("--profile", default="quick", help="training profile: test, quick, full")
     ap.add_argument("--n-agents", type=int, nargs="+", default=[2, 5, 10])
-    ap.add_argument("--methods", nargs="+", default=["ppo_hybrid", "ppo_residual", "ppo_options"],
+    ap.add_argument("--methods", nargs="+", default=["ppo_hybrid_value", "ppo_hybrid", "ppo_residual", "ppo_options"],
                     help=f"deviators, among {sorted(METHODS)}")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--eval-episodes", type=int, default=None)

@@ -23,6 +23,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 from .dataclass_cli import add_dataclass_arguments, dataclass_from_args
+from .methods import DEFAULT_METHOD
 
 __all__ = ["RLExperiment", "add_dataclass_arguments", "dataclass_from_args", "main", "run"]
 
@@ -31,7 +32,7 @@ __all__ = ["RLExperiment", "add_dataclass_arguments", "dataclass_from_args", "ma
 class RLExperiment:
     """Every setting of one RL deviator experiment (its fields are the CLI flags)."""
 
-    method: str = field(default="ppo_hybrid", metadata={"help": "registered RL method (agents.methods)"})
+    method: str = field(default=DEFAULT_METHOD, metadata={"help": "registered RL method (agents.methods)"})
     n_agents: int = field(default=2, metadata={"help": "N, the population size (>= 2)"})
     preset: str = field(default="paper_binary", metadata={"help": "game preset (equilibrium.presets)"})
     setting: str = field(default="distribution", metadata={

@@ -32,7 +32,8 @@ oracle :mod:`equilibrium.oracle` (``best_responses``).
   what it would gain from knowing the realized sample.
 * ``method = "exact"``: the oracle only. Any other ``method`` is a name of the RL method registry
   ``agents.methods`` (one name = one recipe: algorithm, task form, hyper-parameters; the default
-  deviator ``"ppo_hybrid"`` chooses a target at k = 1 and corrects that target's equilibrium law;
+  deviator ``"ppo_hybrid_value"`` chooses a target at k = 1 (seeing causal model-based value features)
+  and corrects that target's equilibrium law; ``"ppo_hybrid"`` (the same without the features),
   ``"ppo_options"``, ``"ppo_residual"``, ``"sac_hybrid"`` … are the others). It is trained with
   stable-baselines3 in the deviation env (``envs.deviation``, the others playing the same MFG laws
   as above: ``known`` — fixed X0 and the Empirical(X0) equilibrium, ``distribution`` — X0 resampled
