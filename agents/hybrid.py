@@ -138,7 +138,7 @@ class HybridTargetResidual(gym.Wrapper):
             raise TypeError(f"env must be an unwrapped CollectiveChoiceDeviationEnv, got {type(env).__name__}")
         from equilibrium import NonuniformGame
 
-        if isinstance(base.game, NonuniformGame):
+        if isinstance(base.game, NonuniformGame):  # an input check: the one-step ceiling is uniform-only
             raise TypeError("HybridTargetResidual supports uniform games only (got a NonuniformGame)")
         if not (isinstance(scale, int | float) and np.isfinite(scale) and scale > 0):
             raise ValueError(f"scale must be a positive number, got {scale!r}")
