@@ -10,7 +10,7 @@ run at roughly 7e2–9e2 steps/s. The profiles below use these affordable settin
   target options 1e4 decisions ≈ 3 min: each decision is a whole K-step episode, ≈ 19 ms at K = 100;
   measured one training at a time; with three trainings sharing the 2 cores of a slower machine the
   same runs took 20, 23 and 5 min, docs/rl_table.md);
-* ``quick`` ``ppo_hybrid`` (the default deviator, :mod:`agents.hybrid_train`): 4·10⁴ decisions (one
+* ``quick`` ``ppo_hybrid`` and the default ``ppo_hybrid_value`` (:mod:`agents.hybrid_train`): 4·10⁴ decisions (one
   per episode, 64 episodes per batch of the vectorized env, = 4·10⁶ env steps) in 70–90 s with two
   trainings sharing the 2 cores; ``sac_hybrid`` / ``td3_hybrid``: 2·10⁴ decisions, 16 episodes per batch,
   4 gradient steps per batch (``train_freq=1, gradient_steps=4``);
