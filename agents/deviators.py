@@ -66,13 +66,13 @@ class ResidualAction(gym.ActionWrapper):
     equilibrium when a = 0):
 
     * ``base="feedback"``: ``env.unwrapped.equilibrium_action()``, the deviator's equilibrium
-      feedback u = −K_k x − k_k^c at its *current* state (eq:ctr). The feedback fights any lasting
+      feedback u = −K_k x − k_k^c at its *current* state (eq. (8) eq:ctr). The feedback fights any lasting
       deviation: K_k grows to ≈ M Bdᵀ/(r dt + M|Bd|²) at the horizon, so holding the agent near
       another target than c needs a correction of the size of the whole action box (ρ ≳ 1.1 on the
       paper's binary set-up); ρ = 2 makes every action reachable.
     * ``base="closed_loop"``: the equilibrium feedback with the target re-chosen at every step,
       u = −K_k x − k_k^{j*}, j* = argmin_j V_k^j(x), V_k^j(x) = ½xᵀΓ_k x + β_k^jᵀx + δ_k^j the
-      cost-to-go of tracking x̂ towards p_j (Lemma ``lemma: tracking``): the dynamic-programming
+      cost-to-go of tracking x̂ towards p_j (Lemma 1 (``lemma: tracking``)): the dynamic-programming
       feedback of the agent's best response to x̂, identical to the equilibrium law on its path (the
       start choice stays optimal, see :mod:`agents.policies`). Off the path it re-targets, so a small
       correction that carries the agent across a basin boundary is completed by the base, instead of
@@ -131,7 +131,7 @@ class EquilibriumFeatures(gym.ObservationWrapper):
     """Appends the equilibrium feedback towards every target to the observation.
 
     Feature j (m values, in the env's [−1, 1] action units) is u^j = (−K_k x − k_k^j) / b: the control
-    the equilibrium's tracking law (eq:ctr) would apply at the current state if the agent were
+    the equilibrium's tracking law (eq. (8) eq:ctr) would apply at the current state if the agent were
     heading to p_j. A policy that learns the whole control can then copy the law of the target it
     chooses and learn the choice and a correction, instead of re-learning the time-varying LQR gains
     (K_k grows like M/(r + M (T − t_k)) towards the horizon). The features are a function of the
@@ -164,7 +164,7 @@ class PotentialShaping(gym.Wrapper):
     """Potential-based reward shaping with the equilibrium's cost-to-go (Ng, Harada & Russell 1999).
 
     With Φ_k(x) = −min_j V_k^j(x), V_k^j(x) = ½xᵀΓ_k x + β_k^jᵀx + δ_k^j the cost-to-go of tracking
-    the anticipated mean x̂ towards p_j (Lemma ``lemma: tracking``), and Φ_K ≡ 0, the shaped reward
+    the anticipated mean x̂ towards p_j (Lemma 1 (``lemma: tracking``)), and Φ_K ≡ 0, the shaped reward
     of step k is r_k + Φ_{k+1}(x_{k+1}) − Φ_k(x_k). Over an episode the shaped return is the true
     return −J plus the constant min_j V_0^j(x_0), which the policy cannot change: optimal policies
     (and the costs in ``info``) are unchanged. Each shaped reward is the step's cost *relative to

@@ -6,7 +6,7 @@ Used by the single-env wrappers of :mod:`agents.deviators` (``ResidualAction``, 
 :class:`~agents.policies.TrackingPolicy` (an ``MFGPolicy`` of the equilibrium, or ``NoSocialPolicy``)
 whose tracking controls −K_k^θ x − k_k^{θ j} and value functions V_k^{θ j}(x) = ½xᵀΓ_k^{θ j}x + β_k^{θ j}ᵀx + δ_k^{θ j}
 are used
-(eq:ctr, Lemma ``lemma: tracking``).
+(eq. (8) eq:ctr, Lemma 1 (``lemma: tracking``)).
 """
 
 from __future__ import annotations

@@ -7,7 +7,7 @@ tracking the *realized* mean of the others instead of the anticipated x̂ (most 
 :class:`~agents.deviators.ResidualAction` mostly the second. :class:`HybridTargetResidual` gives one
 learner both, with the structure of the one-step ceiling (:mod:`equilibrium.oracle.ceiling`):
 
-* at k < k_d (``decision_step``, 1 by default) the deviator plays its equilibrium law (eq:ctr), so
+* at k < k_d (``decision_step``, 1 by default) the deviator plays its equilibrium law (eq. (8) eq:ctr), so
   at the decision it has seen x̄_0 and x̄_1, which reveal the others' mean initial state and how
   they split between the targets (they follow known linear laws);
 * at k = k_d it chooses a target j, then, for the rest of the episode, plays the equilibrium

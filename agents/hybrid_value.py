@@ -7,7 +7,7 @@ never learns them. ``ppo_hybrid_value`` gives it what a causal deviator can *com
 observes and from the game's model (a learner with model-based value features, like the
 :class:`~agents.deviators.EquilibriumFeatures` form of the whole-control learners):
 
-1. **The others' mean path, predicted.** Every other agent plays the equilibrium law (eq:ctr) of its
+1. **The others' mean path, predicted.** Every other agent plays the equilibrium law (eq. (8) eq:ctr) of its
    basin, x_k = Φ_k x_0 + g^j_k (:attr:`~equilibrium.result.Equilibrium.closed_loop_affine`), so their
    mean is z_k = Φ_k z_0 + Σ_j π_j g^j_k with π the others' split between the targets (Σ_j π_j = 1,
    g^j_0 = 0). From z_0 and z_1 = Φ_1 z_0 + Σ_j π_j g^j_1,

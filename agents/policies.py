@@ -317,7 +317,7 @@ def _steps(k, N: int, K: int) -> np.ndarray | int:
 # Linear feedback towards a target chosen at the start
 # ---------------------------------------------------------------------------------------------
 class TrackingPolicy(Policy):
-    """u_k = −K_{j,k}^θ x − f_{j,k}^θ (eq:ctr / eq:ctrinit), with target j fixed at the episode start.
+    """u_k = −K_{j,k}^θ x − f_{j,k}^θ (eq. (8) eq:ctr / eq. (31) eq:ctrinit), with target j fixed at the episode start.
 
     Args:
         game: the game (dimensions, steps, dynamics for :meth:`rollout`).
@@ -400,8 +400,8 @@ class MFGPolicy(TrackingPolicy):
     """The mean-field equilibrium policy of an :class:`~equilibrium.Equilibrium` (uniform or nonuniform).
 
     Each agent i of type θ_i picks at k = 0 the target of its basin, j = argmin_j V_j^{θ_i}(x_0)
-    (eq:da / eq:daeinit, ``eq.choice``: ties to the lowest index, Assumption ``assum-rule``), then
-    applies u_k = −K_{j,k}^θ x_k − f_{j,k}^θ (eq:ctr / eq:ctrinit), the optimal tracking control of the
+    (eq. (7) eq:da / eq. (33) eq:daeinit, ``eq.choice``: ties to the lowest index, Assumption ``assum-rule``), then
+    applies u_k = −K_{j,k}^θ x_k − f_{j,k}^θ (eq. (8) eq:ctr / eq. (31) eq:ctrinit), the optimal tracking control of the
     anticipated mean path x̂. For a single step k shared by the batch the control is
     ``eq.control(k, X, choice=j, agent_types=θ)``: identical, operation for operation, to
     :meth:`Equilibrium.rollout`. A uniform equilibrium is the one-type case (:mod:`equilibrium.protocol`).

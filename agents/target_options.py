@@ -11,7 +11,7 @@ options (Sutton, Precup & Singh 1999): at k = 0 the learner picks j ∈ {0, …,
 observation, and the option "head for p_j" then runs to the horizon with the equilibrium's optimal
 tracking law towards p_j,
 
-    u_k = −K_k x_k − k_k^j    (eq:ctr; eq:ctrinit with the deviator's type in a NonuniformGame),
+    u_k = −K_k x_k − k_k^j    (eq. (8) eq:ctr; eq. (31) eq:ctrinit with the deviator's type in a NonuniformGame),
 
 the control an agent heading to p_j applies against the anticipated mean x̂. The wrapped episode is
 one decision long; its reward is the whole episode's return, −J_d, summed from the deviation env's

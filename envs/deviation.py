@@ -70,7 +70,7 @@ class CollectiveChoiceDeviationEnv(gym.Env):
 
     The N-agent game of ``collective_choice_v0`` (docs/conventions.md §1) seen by a single agent,
     the *deviator* d, while the other N − 1 agents play fixed policies: by default the mean-field
-    equilibrium's feedback laws u_j = −K_k x_j − k_k^{c_j} (eq:ctr), which react only to their own
+    equilibrium's feedback laws u_j = −K_k x_j − k_k^{c_j} (eq. (8) eq:ctr), which react only to their own
     states. Their trajectories therefore do not depend on the deviator and are computed once at
     ``reset``; the realized mean the deviator is scored against is x̄_k = (Σ_{j≠d} x_{j,k} + x_{d,k}) / N,
     its own influence included, so a step costs O(n), not O(N).
@@ -78,7 +78,7 @@ class CollectiveChoiceDeviationEnv(gym.Env):
     Every episode reports, for the same initial states (common random numbers), the deviator's realized
     cost, the cost it would have had playing the equilibrium policy, and its exact best-response cost
     from the ε oracle (:func:`equilibrium.best_responses`), so the gain of a learned deviator is measured
-    paired and its share of the exact gain is known (Theorem ``theorem:nash`` made quantitative).
+    paired and its share of the exact gain is known (Theorem 9 (``theorem:nash``) made quantitative).
 
     ```python
     import gymnasium as gym
@@ -106,7 +106,7 @@ class CollectiveChoiceDeviationEnv(gym.Env):
     ``Box`` of float32 (``dtype=np.float64`` for exact comparisons). With x the deviator's state, τ = k/K,
     x̄_k the realized mean of all N agents, z = the mean of the others' initial states, λ the equilibrium
     split, x̂_k the equilibrium's anticipated mean and e_c the one-hot vector of the deviator's equilibrium
-    target (its basin, eq:da; with ``others``, the target nearest to where that policy would take it).
+    target (its basin, eq. (7) eq:da; with ``others``, the target nearest to where that policy would take it).
     The first four modes have the layout of ``collective_choice_v0`` (and of
     ``agents.ObservationLayout.for_mode``); "target" has x̄_k at the same place as "mean":
 
@@ -213,7 +213,7 @@ class CollectiveChoiceDeviationEnv(gym.Env):
     ``game`` may be an :class:`equilibrium.NonuniformGame` (or ``preset`` a name of
     ``equilibrium.presets_nonuniform``, e.g. "scalar_preferences"): each agent has a type θ (its own
     (Ad_θ, Bd_θ) and terminal weights M_θj). The others play their per-type laws u = −K_{j,k}^θ x − f_{j,k}^θ
-    (eq:ctrinit) of the nonuniform equilibrium; the deviator has a type too: its dynamics, terminal cost
+    (eq. (31) eq:ctrinit) of the nonuniform equilibrium; the deviator has a type too: its dynamics, terminal cost
     (reward) and equilibrium law are its type's, and the oracle's best response uses them
     (:func:`equilibrium.best_responses` with ``agent_types``). Agent types:
 
@@ -642,12 +642,12 @@ class CollectiveChoiceDeviationEnv(gym.Env):
         return X, U
 
     def equilibrium_action(self, target: int | None = None) -> np.ndarray:
-        """(m,) float64 action of the equilibrium law at the current state (eq:ctr), scaled to [−1, 1].
+        """(m,) float64 action of the equilibrium law at the current state (eq. (8) eq:ctr), scaled to [−1, 1].
 
         ``target=None``: the deviator's equilibrium law, u = −K_k x − k_k^c with c its equilibrium target
         (with ``others``: the deviator's action of that policy's precomputed trajectory at step k).
         ``target=j``: the equilibrium's tracking law towards p_j instead, u = −K_k x − k_k^j (the
-        optimal control of an agent heading to p_j against the anticipated mean x̂; eq:ctrinit with the
+        optimal control of an agent heading to p_j against the anticipated mean x̂; eq. (31) eq:ctrinit with the
         deviator's type in a NonuniformGame), whatever ``others`` is.
         """
         ep = self._episode

@@ -18,7 +18,7 @@ rewards and infos as the single env :class:`envs.deviation.CollectiveChoiceDevia
 ## What is computed, and how
 
 The other N − 1 agents of an episode play fixed laws that react only to their own states (the
-equilibrium's u = −K_k x − k_k^c, eq:ctr; per type u = −K_{j,k}^θ x − f_{j,k}^θ, eq:ctrinit), so they
+equilibrium's u = −K_k x − k_k^c, eq. (8) eq:ctr; per type u = −K_{j,k}^θ x − f_{j,k}^θ, eq. (31) eq:ctrinit), so they
 enter the deviator's problem only through their sum S_k = Σ_{j≠d} x_{j,k}, and each of them is affine in
 its initial state, x_{j,k} = Φ_c^θ(k) x_{j,0} + o_c^θ(k) for an agent of type θ in basin c (one type in a
 uniform Game: Φ_k x_{j,0} + g^c_k). At every (auto)reset the sums of all B episodes are computed in one pass

@@ -1,4 +1,4 @@
-"""Basins of attraction as half-spaces and the affine split map (eq:da, eq:de0, theta1, theta2).
+"""Basins of attraction as half-spaces and the affine split map (eq. (7) eq:da, eq. (13) eq:de0, theta1, theta2).
 
 Substituting the fixed-point path y_λ = R1 x̄_0 + R2 p_λ (eq:fixpoint) into the tracking value
 functions, the target-dependent part of agent x's cost-to-go towards p_j is the *score*
@@ -13,7 +13,7 @@ C^i_k = −Qd R_i,k + Acl_kᵀ C^i_{k+1}):
     e_j  = ½ p_jᵀ (M I − M² Σ_k Φ_{k+1}ᵀ W_k Φ_{k+1}) p_j,
     h^θ_j = M Σ_k C^1_{k+1}ᵀ W_k Φ_{k+1} p_j,    h^ξ_j = M Σ_k C^2_{k+1}ᵀ W_k Φ_{k+1} p_j.
 
-Hence basin j is the intersection of half-spaces of eq:dae, with the paper's coefficients
+Hence basin j is the intersection of half-spaces of eq. (12) eq:dae, with the paper's coefficients
 
     β_jk = w_j − w_k = M Φ_0 (p_k − p_j),  δ_jk = e_k − e_j,  θ_jk = h^θ_k − h^θ_j,  ξ_jk = h^ξ_k − h^ξ_j,
 

@@ -1,15 +1,15 @@
 """The binary choice case (l = 2): uniqueness tests and the multiplicity region S(Σ0).
 
-Basin 1 along the fixed-point paths is the half-space (eq:dae with eq:fixpoint)
+Basin 1 along the fixed-point paths is the half-space (eq. (12) eq:dae with eq:fixpoint)
 
     β_12ᵀ x ≤ δ_12 + θ_12ᵀ x̄_0 + ξ_12ᵀ p_λ,     p_λ = p_2 + α (p_1 − p_2),  λ = (α, 1 − α),
 
 so the threshold moves with α at the rate s = ξ_12ᵀ(p_1 − p_2):
 
 * s ≥ 0: positive feedback (more agents at p_1 attract more); a finite population always has a
-  fixed point (Theorem ``theorem:fixed1`` (2)), possibly several;
-* s < 0: at most one fixed point for finite N (Theorem ``theorem:fixed1`` (3)) and exactly one
-  for distributions (Theorem ``lemma:existance11`` (iii), stated there for s ≤ 0).
+  fixed point (Theorem 5 (``theorem:fixed1``) (2)), possibly several;
+* s < 0: at most one fixed point for finite N (Theorem 5 (``theorem:fixed1``) (3)) and exactly one
+  for distributions (Theorem 6 (``lemma:existance11``) (iii), stated there for s ≤ 0).
 
 For x⁰ ~ N(μ_0, Σ_0), with σ² = β_12ᵀ Σ_0 β_12, F_s(α)_1 = Φ((δ_12 + θ_12ᵀμ_0 + ξ_12ᵀp_2 + α s −
 β_12ᵀμ_0)/σ), whose slope in α is at most s/(σ√(2π)). Theorem ``Flat``: the fixed point is unique
@@ -37,7 +37,7 @@ class BinaryAnalysis:
     """Binary-choice quantities of a game and (optionally) a Gaussian initial distribution.
 
     Attributes:
-        beta12, theta12, xi12: (n,) coefficients of basin 1 (eq:de0, theta1, theta2).
+        beta12, theta12, xi12: (n,) coefficients of basin 1 (eq. (13) eq:de0, theta1, theta2).
         delta12: the constant δ_12.
         slope: s = ξ_12ᵀ(p_1 − p_2), the sign that decides Theorems fixed1 and existance11(iii).
         sigma2: β_12ᵀ Σ_0 β_12 (None without a covariance).
@@ -78,7 +78,7 @@ class BinaryAnalysis:
     def unique_guaranteed(self, mu0=None) -> bool:
         """True when a theorem guarantees a unique distribution fixed point.
 
-        Theorem ``lemma:existance11`` (iii) (s ≤ 0) or Theorem ``Flat`` (σ² ≥ s²/(2π), or
+        Theorem 6 (``lemma:existance11``) (iii) (s ≤ 0) or Theorem ``Flat`` (σ² ≥ s²/(2π), or
         μ_0 ∉ S(Σ_0)); ``mu0`` is needed for the last test.
         """
         if self.slope <= 0:

@@ -5,7 +5,7 @@ This module is the continuous-time counterpart of the discrete recursions in ``r
 discrete game is a left Riemann sum, so the error is O(dt) for everything that involves q; the
 q = 0 quantities P, R_1, R_2 converge at O(dt²) on the grid, see the tests).
 
-The game (``eq: agents dynamics``, ``eq:sysinde``): ẋ = A x + B u and, for a tracked path x̂,
+The game (``eq: agents dynamics``, eq. (2) ``eq:sysinde``): ẋ = A x + B u and, for a tracked path x̂,
 
     J_k(u, x̂, x⁰) = ∫_0^T q/2 |x − x̂|² + r/2 |u|² dt + M/2 |x(T) − p_k|²       (indivi_cost)
 
@@ -13,17 +13,17 @@ Everything is obtained from linear or Riccati ODEs integrated with ``scipy.integ
 (DOP853, ``rtol`` = 1e-12 by default; the tests find agreement with closed forms to about 1e-11
 relative) and kept as dense (continuous) output:
 
-* Γ(t): Γ̇ − Γ BBᵀ Γ / r + Γ A + Aᵀ Γ + q I = 0, Γ(T) = M I                         (eq:abd-1)
+* Γ(t): Γ̇ − Γ BBᵀ Γ / r + Γ A + Aᵀ Γ + q I = 0, Γ(T) = M I                         (eq. (6a) eq:abd-1)
 * Π(t) = Γ(t) BBᵀ / r − Aᵀ and its transition matrix Φ(t, η): ∂_t Φ = Π Φ, Φ(η, η) = I (TM),
   Ψ(η1, η2, η3, η4) = Φ(η1, η2)ᵀ BBᵀ Φ(η3, η4)                                     (exp-psi)
-* for a tracked path x̂ and each target k (eq:abd-2, eq:abd-3):
+* for a tracked path x̂ and each target k (eq. (6b) eq:abd-2, eq. (6c) eq:abd-3):
   β̇_k = Π β_k + q x̂, β_k(T) = −M p_k;  δ̇_k = β_kᵀ BBᵀ β_k / (2r) − q |x̂|² / 2,
   δ_k(T) = M |p_k|² / 2; the optimal cost-to-go is ½ xᵀΓ(0)x + β_k(0)ᵀx + δ_k(0) and the optimal
-  control u = −Bᵀ(Γ x + β_k) / r                                                   (eq:ctr)
+  control u = −Bᵀ(Γ x + β_k) / r                                                   (eq. (8) eq:ctr)
 * P(t): the Riccati equation with q = 0 (aux_riccati), its closed loop A_P(t) = A − BBᵀP(t)/r,
   R_1(t) = Φ_P(t, 0) and R_2(t) = M/r ∫_0^t Φ_P(t, σ) BBᵀ Φ_P(T, σ)ᵀ dσ (eq:r1r2), so that the
   self-replicating mean path is y_λ(t) = R_1(t) x̄_0 + R_2(t) p_λ (eq:fixpoint).
-* basin coefficients (eq:de0, theta1, theta2), basin j being
+* basin coefficients (eq. (13) eq:de0, theta1, theta2), basin j being
   {x : β_jkᵀ x ≤ δ_jk + θ_jkᵀ x̄_0 + ξ_jkᵀ p_λ  ∀k}.
 
 Note on Φ_P. ``aux_riccati`` defines Φ_P through ∂_t Φ_P = −(A − BBᵀP/r)ᵀ Φ_P, but the formulas
@@ -68,7 +68,7 @@ def _flat(mats: list[np.ndarray]) -> np.ndarray:
 
 @dataclass(frozen=True, eq=False)
 class ContinuousBasinCoefficients:
-    """Basin coefficients of eq:de0, theta1, theta2 (indices [j, k] as in the paper).
+    """Basin coefficients of eq. (13) eq:de0, theta1, theta2 (indices [j, k] as in the paper).
 
     Basin j along the fixed-point path y_λ = R_1 x̄_0 + R_2 p_λ is
     H_j^λ = {x : β_jk·x ≤ δ_jk + θ_jk·x̄_0 + ξ_jk·p_λ  ∀k}, where (∫_T^0 = −∫_0^T)
@@ -114,7 +114,7 @@ class ContinuousBasinCoefficients:
 
 @dataclass(frozen=True, eq=False)
 class ContinuousTracking:
-    """Solution of the tracking problem (eq:abd-2, eq:abd-3) for one path x̂ and all targets.
+    """Solution of the tracking problem (eq. (6b) eq:abd-2, eq. (6c) eq:abd-3) for one path x̂ and all targets.
 
     Attributes:
         game: the ContinuousGame.
@@ -156,7 +156,7 @@ class ContinuousTracking:
         return quad[..., None] + X @ b0.T + d0
 
     def control(self, t: float, x, k: int) -> np.ndarray:
-        """Optimal feedback toward target k: u = −Bᵀ(Γ(t) x + β_k(t)) / r, shape (m,) (eq:ctr)."""
+        """Optimal feedback toward target k: u = −Bᵀ(Γ(t) x + β_k(t)) / r, shape (m,) (eq. (8) eq:ctr)."""
         g = self.game
         return -(g.B.T @ (g.gamma(t) @ np.asarray(x, dtype=float) + self.beta(t)[k])) / g.r
 
@@ -172,7 +172,7 @@ class ContinuousGame:
         A: (n, n), B: (n, m) dynamics ẋ = A x + B u (eq: agents dynamics).
         targets: (l, n) destination points p_1 … p_l (rows).
         q >= 0 social weight, r > 0 control weight, M > 0 terminal weight, T > 0 horizon
-        (eq:sysinde).
+        (eq. (2) eq:sysinde).
         rtol, atol: tolerances of every ODE solve (DOP853, dense output).
 
     The solutions are computed lazily on first use and cached. See the module docstring for the
@@ -261,7 +261,7 @@ class ContinuousGame:
         return self._riccati(0.0)
 
     def gamma(self, t) -> np.ndarray:
-        """Γ(t), solution of eq:abd-1 with Γ(T) = M I; (n, n) or (K, n, n)."""
+        """Γ(t), solution of eq. (6a) eq:abd-1 with Γ(T) = M I; (n, n) or (K, n, n)."""
         G = self._eval(self._gamma_sol, t, 0, self.n**2, (self.n, self.n))
         return 0.5 * (G + np.swapaxes(G, -1, -2))
 
@@ -285,7 +285,7 @@ class ContinuousGame:
         return np.swapaxes(self.Phi(eta1, eta2), -1, -2) @ self._BBt @ self.Phi(eta3, eta4)
 
     def P(self, t) -> np.ndarray:
-        """P(t) of aux_riccati: Ṗ = −PA − AᵀP + P BBᵀ P / r, P(T) = M I (eq:abd-1 with q = 0)."""
+        """P(t) of aux_riccati: Ṗ = −PA − AᵀP + P BBᵀ P / r, P(T) = M I (eq. (6a) eq:abd-1 with q = 0)."""
         P = self._eval(self._P_sol, t, 0, self.n**2, (self.n, self.n))
         return 0.5 * (P + np.swapaxes(P, -1, -2))
 
@@ -336,17 +336,17 @@ class ContinuousGame:
     def mean_path(self, xbar0, split, t) -> np.ndarray:
         """y_λ(t) = R_1(t) x̄_0 + R_2(t) p_λ (eq:fixpoint): (n,) or (K, n).
 
-        y_λ is the unique fixed point of T_λ (Lemma lemma:existance1): the optimal state of the
+        y_λ is the unique fixed point of T_λ (Lemma 3 (lemma:existance1)): the optimal state of the
         q = 0 LQR from x̄_0 with terminal point p_λ.
         """
         xbar0 = as_vector(xbar0, "xbar0", self.n)
         p = self.p_lambda(split)
         return self.R1(t) @ xbar0 + self.R2(t) @ p
 
-    # ---------------------------------------------------------------- tracking (eq:abd-2, -3)
+    # ---------------------------------------------------------------- tracking (eq. (6b) eq:abd-2, -3)
 
     def tracking(self, path, times=None, kind: str = "cubic") -> ContinuousTracking:
-        """Solve eq:abd-2 and eq:abd-3 backward for every target, tracking the path x̂.
+        """Solve eq. (6b) eq:abd-2 and eq. (6c) eq:abd-3 backward for every target, tracking the path x̂.
 
         Arguments:
             path: a callable t ↦ x̂(t) (shape (n,)), or samples (K+1, n) of x̂ at ``times``.
@@ -356,7 +356,7 @@ class ContinuousGame:
                 has a kink at every sample, where the adaptive solver must shrink its steps:
                 it is markedly slower for many samples.
 
-        β_k(T) = −M p_k, δ_k(T) = M |p_k|² / 2.  Explicitly (eq:beta)
+        β_k(T) = −M p_k, δ_k(T) = M |p_k|² / 2.  Explicitly (eq. (11) eq:beta)
         β_k(t) = −M Φ(t, T) p_k + q ∫_T^t Φ(t, σ) x̂(σ) dσ.
         """
         n = self.n
@@ -412,7 +412,7 @@ class ContinuousGame:
             return lambda t: np.array([np.interp(t, ts, X[:, i]) for i in range(n)])
         raise ValueError(f"kind must be 'cubic' or 'linear', got {kind!r}")
 
-    # ---------------------------------------------------------------- basins (eq:de0, theta)
+    # ---------------------------------------------------------------- basins (eq. (13) eq:de0, theta)
 
     @cached_property
     def _basin_sol(self):
@@ -439,7 +439,7 @@ class ContinuousGame:
         return self._solve(rhs, (self.T, 0.0), np.zeros(4 * nn))
 
     def basin_coefficients(self) -> ContinuousBasinCoefficients:
-        """β_jk, δ_jk (eq:de0), θ_jk (theta1), ξ_jk (theta2); see ContinuousBasinCoefficients."""
+        """β_jk, δ_jk (eq. (13) eq:de0), θ_jk (theta1), ξ_jk (theta2); see ContinuousBasinCoefficients."""
         n, M, r, q = self.n, self.M, self.r, self.q
         nn = n * n
         p = self.targets

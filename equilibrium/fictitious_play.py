@@ -7,9 +7,10 @@ Empirical population X0 (paper section 3). Iteration t = 1, 2, …:
    x̄_0 unless given), computed exactly:
 
    * ``best_response="mean_field"`` (default): every agent solves the tracking problem of
-     μ̄^{t−1} (Lemma ``lemma: tracking``, weight q, the mean-field best response whose fixed
+     μ̄^{t−1} (Lemma 1 (``lemma: tracking``), weight q, the mean-field best response whose fixed
      points are the equilibria of :func:`~equilibrium.fixed_points.fixed_points`), choosing the
-     target of least cost-to-go (eq:da; eq:daeinit per type) and playing eq:ctr (eq:ctrinit);
+     target of least cost-to-go (eq. (7) eq:da; eq. (33) eq:daeinit per type) and playing eq. (8) eq:ctr
+     (eq. (31) eq:ctrinit);
    * ``best_response="finite_n"``: every agent's exact unilateral best response in the N-agent game
      to the others' average-policy trajectories (the ε oracle,
      :func:`~equilibrium.oracle.best_responses`, weight q(1 − 1/N)²); its fixed points are
@@ -34,7 +35,7 @@ of the best-response map with those targets held fixed (an affine map of the bel
 fixed point solves one linear system: y_λ of the targets' split for a uniform game), at the slow
 FP rate O(1/t). The method computes that limit directly and checks it: if the best response to
 x̂ picks the same targets for every agent, (targets, x̂) is an exact equilibrium (the split is a
-fixed point of F, eq:finiteop, and x̂ its mean path, Theorem ``theorem:fixedl``); it is returned
+fixed point of F, eq:finiteop, and x̂ its mean path, Theorem 4 (``theorem:fixedl``)); it is returned
 as an :class:`~equilibrium.result.Equilibrium` and the final policy is its feedback law. If the
 check fails, FP continues. This is an acceleration of the FP limit, stated as such; the curve
 records the FP iterates before it.
@@ -138,7 +139,7 @@ class _Belief:
     def limit(self, choice):
         """The fixed point x̂ of path ↦ mean flow of the best response with ``choice`` held fixed:
         affine in the path, so one linear solve of size (K+1) n — y_λ in closed form for a uniform
-        game (Lemma ``lemma:existance1``), the nonuniform solver's ``solve_given`` (the same
+        game (Lemma 3 (``lemma:existance1``)), the nonuniform solver's ``solve_given`` (the same
         affine system, section 5) for a NonuniformGame."""
         g = self.game
         if not self.nonuniform:

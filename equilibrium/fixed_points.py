@@ -1,6 +1,6 @@
 """All fixed points of the split maps F (finite population) and F_s (distributions).
 
-* Empirical, l = 2: Theorem ``theorem:fixed1``. Sort the agents by d_i = β_12ᵀ x_i; with
+* Empirical, l = 2: Theorem 5 (``theorem:fixed1``). Sort the agents by d_i = β_12ᵀ x_i; with
   λ = (α/N, 1 − α/N) the threshold t(α) = δ_12 + θ_12ᵀx̄_0 + ξ_12ᵀp_λ is affine in α and
   α is a fixed point iff #{i : d_i ≤ t(α)} = α (eq:ineq–eq:ineq2). All α ∈ {0..N} are checked
   in O(N log N) (the count bracketed with a rounding margin); every candidate is then re-verified
@@ -94,7 +94,7 @@ def fixed_points(game, population, *, tol: float = 1e-10, grid: int = 2049,
     if not eqs:
         msg = (f"no fixed point found by {method} ({n_eval} split-map evaluations)"
                + (": for l = 2 and ξ_12(p_1−p_2) < 0 a finite population may have none "
-                  "(Theorem theorem:fixed1 (iii))" if isinstance(population, Empirical) else ""))
+                  "(Theorem 5 (theorem:fixed1) (iii))" if isinstance(population, Empirical) else ""))
         if not allow_empty:
             raise NoFixedPointError(msg)
     # Empirical: every split of the lattice is checked (exhaustive); distributions: a scan or
@@ -124,10 +124,10 @@ def _empirical(game, pop: Empirical, max_lattice: int):
         hi = np.searchsorted(ds, thr + eps, side="right")
         cand = np.flatnonzero((lo <= alpha) & (alpha <= hi))
         if cand.size == 0:
-            return [], "ordering (Theorem theorem:fixed1)", N + 1
+            return [], "ordering (Theorem 5 (theorem:fixed1))", N + 1
         lam_c = np.stack([cand, N - cand], axis=1)
         ok = np.all(pop.counts(basins, lam_c / N) == lam_c, axis=1)
-        return list(lam_c[ok]), "ordering (Theorem theorem:fixed1)", N + 1 + cand.size
+        return list(lam_c[ok]), "ordering (Theorem 5 (theorem:fixed1))", N + 1 + cand.size
     size = comb(N + l - 1, l - 1)
     if size > max_lattice:
         raise ValueError(f"the lattice search for N = {N}, l = {l} has {size} points, more than "

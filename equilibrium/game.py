@@ -1,6 +1,6 @@
 """The discrete-time collective-choice game (docs/conventions.md §1).
 
-Continuous time (eq: agents dynamics, eq:sysinde):
+Continuous time (eq: agents dynamics, eq. (2) eq:sysinde):
     dx_i/dt = A x_i + B u_i,
     J_i = ∫_0^T q/2 |x_i − x̄|² + r/2 |u_i|² dt + M/2 min_j |x_i(T) − p_j|².
 
@@ -118,7 +118,7 @@ class Game(GameProtocol):
     # ------------------------------------------------------------------ Riccati solutions
     @cached_property
     def gains(self) -> RiccatiGains:
-        """The tracking Riccati recursion Γ_k (eq:abd-1), shared by all targets."""
+        """The tracking Riccati recursion Γ_k (eq. (6a) eq:abd-1), shared by all targets."""
         return riccati_gains(self.Ad, self.Bd, self.q * self.dt, self.r * self.dt, self.M, self.steps)
 
     @cached_property
@@ -128,12 +128,12 @@ class Game(GameProtocol):
 
     @cached_property
     def basins(self) -> BasinCoefficients:
-        """β_jk, δ_jk, θ_jk, ξ_jk of the basins along fixed-point paths (eq:de0, theta1/2)."""
+        """β_jk, δ_jk, θ_jk, ξ_jk of the basins along fixed-point paths (eq. (13) eq:de0, theta1/2)."""
         return basin_coefficients(self.gains, self.mean_path_map, self.targets, self.q * self.dt,
                                   self.M)
 
     def track(self, path) -> TrackingSolution:
-        """β_k^j, δ_k^j and feedforwards for tracking ``path`` (K+1, n) (Lemma lemma: tracking)."""
+        """β_k^j, δ_k^j and feedforwards for tracking ``path`` (K+1, n) (Lemma 1 (lemma: tracking))."""
         path = as_float_array(path, "path", ndim=2, bounded=True)
         if path.shape != (self.steps + 1, self.n):
             raise ValueError(f"path must have shape ({self.steps + 1}, {self.n}), got {path.shape}")

@@ -1,20 +1,20 @@
 """Nonuniform populations with a priori preferences (paper section 5), in discrete time.
 
 Agent i has a type θ_i = (A_θ, B_θ, M_θ1 … M_θl) from a finite set of types (eq:nonuniformdyna,
-eq:sysininitial). In the discrete game of docs/conventions.md §1 (dt = T/K, zero-order hold
+eq. (30) eq:sysininitial). In the discrete game of docs/conventions.md §1 (dt = T/K, zero-order hold
 (Ad_θ, Bd_θ), Qd = q dt, Rd = r dt) agent i pays
 
     J_i = Σ_k dt (q/2 |x_{i,k} − x̄_k|² + r/2 |u_{i,k}|²) + min_j M_{θ_i j}/2 |x_{i,K} − p_j|².
 
-Tracking a path x̂ (Lemma ``lemma: tracking`` per type and target, eq:abd-1init – eq:abd-3init):
+Tracking a path x̂ (Lemma 1 (``lemma: tracking``) per type and target, eq. (32a) eq:abd-1init – eq. (32c) eq:abd-3init):
 the terminal weight of target j is M_θj, so the Riccati recursion (``riccati`` module) is solved
 once per type and *distinct* value of M_θj, giving Γ_{j,k}^θ (target-dependent when the M_θj
 differ), gains K_{j,k}^θ and closed loops Acl_{j,k}^θ; β_j^θ, δ_j^θ and the feedforwards
 f_{j,k}^θ = S_k⁻¹Bdᵀβ_{j,k+1}^θ follow from :func:`equilibrium.riccati.track`. The cost-to-go of
 target j from x at step 0 is V_j^θ(x) = ½xᵀΓ_{j,0}^θx + β_{j,0}^θᵀx + δ_{j,0}^θ; the basin
 D_j^θ(x̂) = {x : V_j^θ(x) ≤ V_k^θ(x) ∀k} (ties to the lowest index) is bounded by the quadrics
-xᵀΓ_jkx + xᵀβ_jk + δ_jk = 0 of eq:daeinit, eq:betainit (with a factor ½ on the quadratic part in
-this convention), and the control is u_k = −K_{j,k}^θ x_k − f_{j,k}^θ (eq:ctrinit).
+xᵀΓ_jkx + xᵀβ_jk + δ_jk = 0 of eq. (33) eq:daeinit, eq. (34) eq:betainit (with a factor ½ on the quadratic part in
+this convention), and the control is u_k = −K_{j,k}^θ x_k − f_{j,k}^θ (eq. (31) eq:ctrinit).
 
 Everything is affine in the tracked path (closed forms used by the solver, checked against
 :func:`~equilibrium.riccati.track` in the tests). With Φcl_j(σ→t) = Acl_{j,t−1}⋯Acl_{j,σ},
@@ -349,7 +349,7 @@ class NonuniformGame(GameProtocol):
         return out
 
     def type_gains(self, theta: int, target: int) -> RiccatiGains:
-        """The Riccati solution Γ_{j,k}^θ, K_{j,k}^θ (eq:abd-1init, Γ_K = M_θj I) of one type and target."""
+        """The Riccati solution Γ_{j,k}^θ, K_{j,k}^θ (eq. (32a) eq:abd-1init, Γ_K = M_θj I) of one type and target."""
         theta, target = self.check_type_index(theta), self._check_target_index(target)
         d = self._data[theta]
         return d.groups[d.group_of[target]].gains
@@ -375,7 +375,7 @@ class NonuniformGame(GameProtocol):
         return Game(**kw)
 
     def continuous(self, theta: int, target: int, **options):
-        """Continuous-time formulas of type θ and target j (eq:abd-1init – eq:abd-3init): an
+        """Continuous-time formulas of type θ and target j (eq. (32a) eq:abd-1init – eq. (32c) eq:abd-3init): an
         :class:`equilibrium.continuous.ContinuousGame` with the single target p_j and M = M_θj, whose
         ``gamma``, ``Phi``, ``Psi`` and ``tracking(path)`` give Γ_j^θ, Φ_j^θ, Ψ_j^θ, β_j^θ, δ_j^θ."""
         from .continuous import ContinuousGame

@@ -2,7 +2,7 @@
 
 With target-dependent terminal weights M_j the cost-to-go of an agent of type θ towards target j
 is V_j(x) = ½ xᵀΓ_j x + β_jᵀx + δ_j with a target-dependent Γ_j, so the basins
-D_j = {x : V_j(x) ≤ V_k(x) ∀k} (eq:daeinit) are bounded by quadric surfaces. Under an initial
+D_j = {x : V_j(x) ≤ V_k(x) ∀k} (eq. (33) eq:daeinit) are bounded by quadric surfaces. Under an initial
 distribution x = μ + F z, z ~ N(0, I_d) (F F ᵀ = Σ, d = rank Σ), the basins are the cells of the
 argmin partition of
 

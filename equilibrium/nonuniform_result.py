@@ -62,7 +62,7 @@ class NonuniformTracking:
         gain: (T, K, l, m, n) feedback gains K_{j,k}^θ.
         beta: (T, K+1, l, n) β_{j,k}^θ.
         delta: (T, K+1, l) δ_{j,k}^θ.
-        feedforward: (T, K, l, m) f_{j,k}^θ, so u_k = −K_{j,k}^θ x_k − f_{j,k}^θ (eq:ctrinit).
+        feedforward: (T, K, l, m) f_{j,k}^θ, so u_k = −K_{j,k}^θ x_k − f_{j,k}^θ (eq. (31) eq:ctrinit).
 
     Unlike the uniform :class:`~equilibrium.riccati.TrackingSolution`, gains and feedforwards
     carry a type axis first: index them with the agents' types and choices,
@@ -113,7 +113,8 @@ class NonuniformEquilibrium(Equilibrium):
 
     @cached_property
     def tracking(self) -> NonuniformTracking:
-        """Per-type, per-target β, δ, gains and feedforwards tracking x̂ (eq:abd-1init – eq:abd-3init)."""
+        """Per-type, per-target β, δ, gains and feedforwards tracking x̂ (eq. (32a) eq:abd-1init – eq. (32c)
+        eq:abd-3init)."""
         return self.game.track(self.mean_path)
 
     @property
@@ -137,7 +138,7 @@ class NonuniformEquilibrium(Equilibrium):
         return self.game._values(X0, self._types(agent_types, X0.shape[0]), self._coef)
 
     def choice(self, X0, *, agent_types=None) -> np.ndarray:
-        """(N,) target picked by each agent (argmin_j V_j^{θ_i}, ties → lowest index; eq:daeinit)."""
+        """(N,) target picked by each agent (argmin_j V_j^{θ_i}, ties → lowest index; eq. (33) eq:daeinit)."""
         return np.argmin(self.cost_to_go(X0, agent_types=agent_types), axis=1)
 
     def anticipated_cost(self, X0, *, agent_types=None) -> np.ndarray:
@@ -145,7 +146,7 @@ class NonuniformEquilibrium(Equilibrium):
         return np.min(self.cost_to_go(X0, agent_types=agent_types), axis=1)
 
     def control(self, k: int, X, *, choice, agent_types=None) -> np.ndarray:
-        """(N, m) equilibrium control u = −K_{j,k}^θ x − f_{j,k}^θ (eq:ctrinit) with θ = agent_types, j = choice."""
+        """(N, m) equilibrium control u = −K_{j,k}^θ x − f_{j,k}^θ (eq. (31) eq:ctrinit), θ: agent_types, j: choice."""
         k = as_index(k, "k", self.game.steps)
         X = as_states(X, "X", self.game.n)
         a = self._types(agent_types, X.shape[0])

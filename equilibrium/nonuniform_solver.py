@@ -1,5 +1,5 @@
 """Fixed points of the path operator G_p of the nonuniform game (eq:meaninit, Theorem
-``lemma:existanceinit``), on the discretized path x̂ ∈ R^{(K+1)×n}.
+Theorem 8 (``lemma:existanceinit``)), on the discretized path x̂ ∈ R^{(K+1)×n}.
 
 G_p(x̂) = Σ_θ w_θ Σ_j [Φ_j^θ m_j^θ(x̂) + P_j^θ(x̂) o_j^θ(x̂)] (module :mod:`equilibrium.nonuniform`)
 with the basin statistics P_j^θ = P_θ(D_j^θ(x̂)), m_j^θ = E_θ[x0 1_{D_j^θ(x̂)}]. The offsets o_j^θ
@@ -25,7 +25,7 @@ assignment whose path reproduces it.
 * If every type is a half-space type (one M per type), the choices of a type depend on x̂ only
   through score offsets that are affine in the per-type counts, and every assignment consistent
   with some path is a threshold assignment. All per-type count vectors are enumerated
-  (Π_θ C(N_θ + l − 1, l − 1) candidates, the nonuniform analogue of Theorem ``theorem:fixed1`` and
+  (Π_θ C(N_θ + l − 1, l − 1) candidates, the nonuniform analogue of Theorem 5 (``theorem:fixed1``) and
   of eq:finiteop) and each candidate is verified by exact counting: this finds *every* fixed point.
 * Otherwise (quadric basins), the lifted-partition enumeration of
   :mod:`equilibrium.nonuniform_exhaustive`: the candidate assignments are the labelings that
@@ -527,7 +527,8 @@ def _fixed_points(game, population, agent_types, tol, max_iter, lattice, uniform
             msg = (f"no fixed point of G_p found by {method}: {detail}. "
                    + ("The search is exhaustive: this finite population has no equilibrium. " if complete else
                       f"The search is not exhaustive ({why}). ")
-                   + "A finite population may have no equilibrium (Theorem theorem:fixed1 (iii) in the uniform case)")
+                   + "A finite population may have no equilibrium (Theorem 5 (theorem:fixed1) (iii) in the uniform "
+                     "case)")
         else:
             msg = (f"no fixed point of G_p found by {method} from {len(start_paths)} start(s): best relative residual "
                    f"{best[0]:.3g} from start {best[1]}, above tol = {tol:g}. Try more starts (lattice=, starts=) "

@@ -2,7 +2,7 @@
 
 Each preset is a uniform preset of :mod:`equilibrium.presets` in which a fraction of the agents is
 "left-leaning": its terminal weight for target 1 is small (an a priori affinity for p_1,
-eq:sysininitial), the others keep the uniform game's M. Where the paper is silent (it gives no
+eq. (30) eq:sysininitial), the others keep the uniform game's M. Where the paper is silent (it gives no
 numbers for section 5) the values are this project's choice and are stated in the description.
 
 Run ``python -m equilibrium.presets_nonuniform`` to print, for every preset, the uniform game's

@@ -138,7 +138,7 @@ class GameProtocol(TimeGrid):
 
     def cost_parts(self, X, U, *, mean=None, agent_types=None) -> dict[str, np.ndarray]:
         """Per-agent parts of J_i: ``social`` Σ dt q/2|x−x̄|², ``control`` Σ dt r/2|u|², ``terminal``
-        min_j M_{θ_i j}/2 |x_{i,K} − p_j|² (eq:sysinde / eq:sysininitial, discrete).
+        min_j M_{θ_i j}/2 |x_{i,K} − p_j|² (eq. (2) eq:sysinde / eq. (30) eq:sysininitial, discrete).
 
         Args:
             X: (K+1, N, n) states.  U: (K, N, m) controls.

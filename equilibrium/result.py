@@ -1,8 +1,8 @@
 """A mean-field equilibrium: the split λ, the path x̂ it sustains, and the feedback laws.
 
 Given a fixed point λ of F (Empirical) or F_s (distributions), the anticipated mean path is
-x̂ = y_λ = R1 x̄_0 + R2 p_λ (Theorem ``theorem:fixedl``, Theorem ``lemma:existance11``), every agent
-picks the target of its basin (eq:da) and applies u_k = −K_k x_k − k_k^j (eq:ctr).
+x̂ = y_λ = R1 x̄_0 + R2 p_λ (Theorem 4 (``theorem:fixedl``), Theorem 6 (``lemma:existance11``)), every agent
+picks the target of its basin (eq. (7) eq:da) and applies u_k = −K_k x_k − k_k^j (eq. (8) eq:ctr).
 """
 
 from __future__ import annotations
@@ -59,7 +59,7 @@ class Equilibrium:
 
     @cached_property
     def tracking(self) -> TrackingSolution:
-        """β_k^j, δ_k^j and feedforwards k_k^j for tracking x̂ (Lemma lemma: tracking)."""
+        """β_k^j, δ_k^j and feedforwards k_k^j for tracking x̂ (Lemma 1 (lemma: tracking))."""
         return self.game.track(self.mean_path)
 
     @cached_property
@@ -76,7 +76,7 @@ class Equilibrium:
         """(Φ (T, l, K+1, n, n), o (T, l, K+1, n)), read-only: an agent of type θ in basin j playing the
         equilibrium's law from x_0 is at x_k = Φ_j^θ(k) x_0 + o_j^θ(k) (:mod:`equilibrium.protocol`).
 
-        One type here: x_{k+1} = Acl_k x_k − Bd k_k^j (eq:ctr), so Φ(k) = Acl_{k−1} ⋯ Acl_0 is the same
+        One type here: x_{k+1} = Acl_k x_k − Bd k_k^j (eq. (8) eq:ctr), so Φ(k) = Acl_{k−1} ⋯ Acl_0 is the same
         for every target (broadcast over j, no copy) and o_j(k) = g^j_k with g^j_0 = 0.
         """
         game = self.game
@@ -114,7 +114,7 @@ class Equilibrium:
         return self.cost_to_go(X0, agent_types=agent_types)[np.arange(len(X0)), self.choice(X0)]
 
     def control(self, k: int, X, *, choice, agent_types=None) -> np.ndarray:
-        """(N, m) equilibrium control at step k: u = −K_k x − k_k^{choice} (eq:ctr)."""
+        """(N, m) equilibrium control at step k: u = −K_k x − k_k^{choice} (eq. (8) eq:ctr)."""
         game = self.game
         k = as_index(k, "k", game.steps)
         X = as_states(X, "X", game.n)

@@ -3,15 +3,15 @@
 The discrete game (docs/conventions.md §1) has stage cost ``dt·(q/2|x-x̂_k|² + r/2|u|²)``,
 terminal cost ``M/2|x_K - p_j|²`` and dynamics ``x_{k+1} = Ad x_k + Bd u_k``. With
 ``Qd = q·dt`` and ``Rd = r·dt·I_m`` the value function of the tracking problem towards target j is
-``V_k^j(x) = ½ xᵀΓ_k x + β_k^jᵀ x + δ_k^j`` (discrete form of Lemma ``lemma: tracking``) where
+``V_k^j(x) = ½ xᵀΓ_k x + β_k^jᵀ x + δ_k^j`` (discrete form of Lemma 1 (``lemma: tracking``)) where
 
     S_k   = Rd + Bdᵀ Γ_{k+1} Bd,      K_k = S_k⁻¹ Bdᵀ Γ_{k+1} Ad,      Acl_k = Ad − Bd K_k
-    Γ_k   = Qd I + Adᵀ Γ_{k+1} Acl_k,                                   Γ_K = M I   (eq:abd-1)
-    β_k^j = −Qd x̂_k + Acl_kᵀ β_{k+1}^j,                                β_K^j = −M p_j   (eq:abd-2)
-    δ_k^j = Qd/2 |x̂_k|² + δ_{k+1}^j − ½ β_{k+1}^jᵀ W_k β_{k+1}^j,       δ_K^j = M/2 |p_j|²  (eq:abd-3)
+    Γ_k   = Qd I + Adᵀ Γ_{k+1} Acl_k,                                   Γ_K = M I   (eq. (6a) eq:abd-1)
+    β_k^j = −Qd x̂_k + Acl_kᵀ β_{k+1}^j,                                β_K^j = −M p_j   (eq. (6b) eq:abd-2)
+    δ_k^j = Qd/2 |x̂_k|² + δ_{k+1}^j − ½ β_{k+1}^jᵀ W_k β_{k+1}^j,       δ_K^j = M/2 |p_j|²  (eq. (6c) eq:abd-3)
 
 with ``W_k = Bd S_k⁻¹ Bdᵀ``; the optimal control is ``u_k = −K_k x_k − k_k^j`` with feedforward
-``k_k^j = S_k⁻¹ Bdᵀ β_{k+1}^j`` (eq:ctr). Γ and K do not depend on the target (one Riccati recursion
+``k_k^j = S_k⁻¹ Bdᵀ β_{k+1}^j`` (eq. (8) eq:ctr). Γ and K do not depend on the target (one Riccati recursion
 shared by all targets). The same recursion with q = 0 gives P_k of ``aux_riccati``.
 """
 
@@ -29,7 +29,7 @@ def _readonly(*arrays: np.ndarray) -> None:
 
 @dataclass(frozen=True, eq=False)
 class RiccatiGains:
-    """Solution of the discrete Riccati recursion (eq:abd-1, or aux_riccati when q = 0).
+    """Solution of the discrete Riccati recursion (eq. (6a) eq:abd-1, or aux_riccati when q = 0).
 
     Attributes (K = number of steps):
         Gamma: (K+1, n, n) Γ_k, with Γ_K = M I.
@@ -79,9 +79,9 @@ class TrackingSolution:
 
     Attributes:
         path: (K+1, n) the tracked path x̂ (x̂_K enters no cost; kept for plotting).
-        beta: (K+1, l, n) β_k^j (eq:abd-2).
-        delta: (K+1, l) δ_k^j (eq:abd-3).
-        feedforward: (K, l, m) k_k^j = S_k⁻¹ Bdᵀ β_{k+1}^j, so u_k = −K_k x_k − k_k^j (eq:ctr).
+        beta: (K+1, l, n) β_k^j (eq. (6b) eq:abd-2).
+        delta: (K+1, l) δ_k^j (eq. (6c) eq:abd-3).
+        feedforward: (K, l, m) k_k^j = S_k⁻¹ Bdᵀ β_{k+1}^j, so u_k = −K_k x_k − k_k^j (eq. (8) eq:ctr).
     """
 
     path: np.ndarray
@@ -120,7 +120,7 @@ class MeanPathMap:
     """The self-replicating mean path y_λ = R1_k x̄_0 + R2_k p_λ (eq:fixpoint, eq:r1r2).
 
     y_λ is the optimal state of the q = 0 LQR from x̄_0 with terminal point p_λ (Lemma
-    ``lemma:existance1``), computed with the q = 0 Riccati matrices P_k (aux_riccati).
+    Lemma 3 (``lemma:existance1``)), computed with the q = 0 Riccati matrices P_k (aux_riccati).
 
     Attributes:
         P: (K+1, n, n) P_k.
@@ -139,7 +139,7 @@ class MeanPathMap:
 
 
 def mean_path_map(Ad: np.ndarray, Bd: np.ndarray, Rd: float, M: float, steps: int) -> MeanPathMap:
-    """Affine structure of the fixed-point path (Lemma ``lemma:existance1``, discrete time).
+    """Affine structure of the fixed-point path (Lemma 3 (``lemma:existance1``), discrete time).
 
     With the q = 0 gains, the costate feedforward is g_k = G_k p with G_K = −M I and
     G_k = Acl_kᵀ G_{k+1}; the optimal state obeys y_{k+1} = Acl_k y_k − Bd S_k⁻¹ Bdᵀ G_{k+1} p,

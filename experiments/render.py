@@ -5,7 +5,7 @@
         [--steps K] [--max-agents 2000]
 
 Every agent plays ``--policy`` (``agents.policies``): ``mfg`` the mean-field equilibrium laws
-u = −K_k x − k_k^j with the basin choice of eq:da (eq:ctr; :class:`agents.MFGPolicy`),
+u = −K_k x − k_k^j with the basin choice of eq. (7) eq:da (eq. (8) eq:ctr; :class:`agents.MFGPolicy`),
 ``no_social`` the q = 0 best response (LQR to the cheapest target), ``majority`` the herding
 heuristic, ``random`` uniform controls in the action box (seeded with ``--seed``). The frames are
 drawn by the environment's renderer and written by ``envs.collective_choice.save_episode``: the

@@ -2,8 +2,8 @@
 
 Equilibrium controls are affine in the data. Along any mean-field equilibrium of the discrete game
 the anticipated path is x̂ = y_λ = R1 x̄_0 + R2 p_λ (eq:fixpoint) with p_λ = Σ_j λ_j p_j, and an agent
-that starts at x_0 and heads to target p_j applies u_k = −K_k x_k − k_k^j (eq:ctr) where the
-feedforward k_k^j = S_k⁻¹Bdᵀβ_{k+1}^j and β^j (eq:abd-2) are linear in (x̂, p_j) and the closed-loop
+that starts at x_0 and heads to target p_j applies u_k = −K_k x_k − k_k^j (eq. (8) eq:ctr) where the
+feedforward k_k^j = S_k⁻¹Bdᵀβ_{k+1}^j and β^j (eq. (6b) eq:abd-2) are linear in (x̂, p_j) and the closed-loop
 state x_k is linear in (x_0, k^j). Hence (``control_maps``)
 
     u_k = G_k x_0 + H_k x̄_0 + P_k p_λ + Q_k p_j,          G, H, P, Q: (K, m, n),
@@ -35,7 +35,7 @@ control component; a component whose bound is 0 (it never acts) gets 10⁻³ of 
 Nonuniform games (section 5, ``nonuniform_control_bound``). The fixed point x̂ is no longer an affine
 function of (x̄_0, λ), so the bound is taken over the equilibria themselves (those found by
 ``game.fixed_points`` for the population, and the one given to the env): for each equilibrium, type
-θ and target j the control u_k = −K_{j,k}^θ x_k − f_{j,k}^θ (eq:ctrinit) along the closed loop is
+θ and target j the control u_k = −K_{j,k}^θ x_k − f_{j,k}^θ (eq. (31) eq:ctrinit) along the closed loop is
 affine in x_0, u_k = L_k x_0 + g_k, and its magnitude is maximized over the same regions of initial
 states as above (every type and target, whatever the agent's own basin), times ``margin``.
 """

@@ -8,9 +8,9 @@ X_k (N, n) and controls U_k (N, m) of step k = 0 … K−1,
     g_i       = ½ min_j M_{τ(i) j} |x_{i,K} − p_j|²                   (paid at the last step only),
 
 and the reward of agent i at step k is −c_{i,k} − [k = K−1] g_i, so Σ_k rewards = −J_i exactly
-(eq:sysinde, discrete form; eq:sysininitial for nonuniform terminal weights). τ(i) is agent i's type:
+(eq. (2) eq:sysinde, discrete form; eq. (30) eq:sysininitial for nonuniform terminal weights). τ(i) is agent i's type:
 a uniform population (paper sections 2–4) has a single type, (Ad, Bd, M) of the :class:`Game`; the
-nonuniform population of section 5 (nonuniformdyna) has one (Ad_t, Bd_t, M_t1 … M_tl) per type,
+nonuniform population of section 5 (eq. (29) nonuniformdyna) has one (Ad_t, Bd_t, M_t1 … M_tl) per type,
 stored stacked in a :class:`TypeTable`. All types share n, m, the targets, q, r, T and K.
 
 Memory per step is O(N (n + m + l)): the state, the next state, the control and a few (N,) cost
@@ -333,7 +333,7 @@ class CollectiveChoiceCore:
         return d2
 
     def terminal_cost(self, X: np.ndarray) -> np.ndarray:
-        """(N,) ½ min_j M_{τ(i) j} |x_i − p_j|² (eq:sysinde / eq:sysininitial terminal term)."""
+        """(N,) ½ min_j M_{τ(i) j} |x_i − p_j|² (eq. (2) eq:sysinde / eq. (30) eq:sysininitial terminal term)."""
         if self._M_uniform:
             return (0.5 * self.types.M[0, 0]) * self.terminal_distance2(X).min(axis=1)
         return self.weighted_terminal(X).min(axis=1)

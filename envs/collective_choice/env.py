@@ -29,14 +29,14 @@ class CollectiveChoiceEnv(ParallelEnv):
 
     N agents with linear dynamics each pick one of l targets p_1 … p_l and steer towards it, while a
     social cost pulls every agent towards the population mean (the paper's eq: agents dynamics,
-    eq:sysinde). The environment simulates the project's exact discrete-time game
+    eq. (2) eq:sysinde). The environment simulates the project's exact discrete-time game
     (docs/conventions.md §1): dt = T / K, (Ad, Bd) the zero-order-hold discretization of (A, B),
 
         x_{i,k+1} = Ad x_{i,k} + Bd u_{i,k},    k = 0 … K−1,
         J_i = Σ_k dt (q/2 |x_{i,k} − x̄_k|² + r/2 |u_{i,k}|²) + M/2 min_j |x_{i,K} − p_j|²,
 
     with x̄_k the mean of all N agents (the agent itself included). With an ``equilibrium.NonuniformGame``
-    (paper section 5, eq:nonuniformdyna, eq:sysininitial) agent i has its own type θ_i: dynamics
+    (paper section 5, eq:nonuniformdyna, eq. (30) eq:sysininitial) agent i has its own type θ_i: dynamics
     (Ad_θ, Bd_θ) and terminal weights M_θj, so the terminal cost is min_j M_{θ_i j}/2 |x_{i,K} − p_j|².
     The same game is solved exactly by
     :mod:`equilibrium`: playing ``Equilibrium.rollout``'s controls through this environment reproduces
@@ -102,7 +102,7 @@ class CollectiveChoiceEnv(ParallelEnv):
     before the last step) and ``target``, the target the agent is heading to: without an equilibrium, the
     nearest target argmin_j M/2 |x_{i,k+1} − p_j|² (the target whose terminal cost the agent would pay
     from where it is now, ties to the lowest index); when the env has an equilibrium, the equilibrium's
-    choice (the agent's basin, eq:da, fixed at reset), and then ``nearest_target`` holds the nearest one.
+    choice (the agent's basin, eq. (7) eq:da, fixed at reset), and then ``nearest_target`` holds the nearest one.
     ``reset`` returns infos with the same keys as ``step`` (the three costs 0.0, no step having been taken), so
     that wrappers that stack infos into fixed specs (torchrl's ``PettingZooWrapper``) see one layout.
 
@@ -494,7 +494,7 @@ class CollectiveChoiceEnv(ParallelEnv):
         return self.core.agent_types
 
     def equilibrium_controls(self) -> np.ndarray:
-        """(N, m) the equilibrium feedback u_k = −K_k x_k − k_k^j at the current states (eq:ctr)."""
+        """(N, m) the equilibrium feedback u_k = −K_k x_k − k_k^j at the current states (eq. (8) eq:ctr)."""
         if self.equilibrium is None:
             raise RuntimeError("no equilibrium: pass equilibrium=... to the constructor")
         if not self.agents:

@@ -1,6 +1,6 @@
 """Exact ε-Nash oracle (package): every agent's best unilateral deviation in the finite-N discrete game.
 
-Theorem ``theorem:nash`` states that the MFG strategies u*_i (eq:ctr) are an ε_N-Nash equilibrium
+Theorem 9 (``theorem:nash``) states that the MFG strategies u*_i (eq. (8) eq:ctr) are an ε_N-Nash equilibrium
 with ε_N → 0 but gives no number. This module computes, for every agent i of a finite population,
 
     ε_i = J_i(u_i*, u_{−i}) − min_{u_i} J_i(u_i, u_{−i})  ≥ 0,
@@ -10,7 +10,7 @@ exactly, in the discrete game of docs/conventions.md §1 (the costs of ``Game.co
 Mathematics (docs/conventions.md §1, "Unilateral deviation")
 ---------------------------------------------------
 When the other N − 1 agents play fixed policies whose trajectories x_j (j ≠ i) do not depend on
-agent i (the MFG feedback laws u_j = −K_k x_j − k_k^{c_j} of eq:ctr are such policies: they
+agent i (the MFG feedback laws u_j = −K_k x_j − k_k^{c_j} of eq. (8) eq:ctr are such policies: they
 react only to their own state), the realized mean is x̄_k = (x_{i,k} + (N − 1) z_{i,k}) / N with
 z_i the mean of the others, so
 
@@ -18,10 +18,10 @@ z_i the mean of the others, so
 
 where x̄ and x_i are the realized mean and agent i's own trajectory when everybody plays the given
 policies (z_i does not change when i deviates). Agent i's cost is then the tracking cost
-(Lemma ``lemma: tracking``) of the path z_i with running weight q' = q (1 − 1/N)² (r and M
+(Lemma 1 (``lemma: tracking``)) of the path z_i with running weight q' = q (1 − 1/N)² (r and M
 unchanged), and its best response is the best of l tracking problems, one per terminal target
 (ties → lowest index, Assumption ``assum-rule``). With Q' = q' dt the discrete value function is
-V^j_k(x) = ½ xᵀΓ'_k x + β'^jᵀ_k x + δ'^j_k (``riccati`` module, eq:abd-1–eq:abd-3 with q → q'):
+V^j_k(x) = ½ xᵀΓ'_k x + β'^jᵀ_k x + δ'^j_k (``riccati`` module, eq. (6a) eq:abd-1–eq. (6c) eq:abd-3 with q → q'):
 
     Γ', K', Acl', W', S'   one Riccati recursion with weight Q', shared by all agents and targets;
     β'^j_k = b^j_k + c_{i,k},  b^j_K = −M p_j,  b^j_k = Acl'ᵀ_k b^j_{k+1}       (target part),

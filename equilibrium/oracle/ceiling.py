@@ -3,7 +3,7 @@
 The exact ε of :mod:`equilibrium.oracle` is a hindsight quantity: the oracle knows every
 agent's initial state, so its best response already deviates at k = 0. A *causal* deviator (one that
 observes the realized mean x̄_k, not the others' states) cannot do that in general, but the others
-follow known linear laws (eq:ctr), so one observation of x̄ reveals what it needs. The **one-step
+follow known linear laws (eq. (8) eq:ctr), so one observation of x̄ reveals what it needs. The **one-step
 ceiling** is the cost of the deviation that
 
 * plays the given (equilibrium) control u_{i,0} at k = 0, then

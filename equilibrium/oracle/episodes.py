@@ -24,7 +24,7 @@ def population_sum_paths(eq, X0, *, choice, agent_types=None) -> np.ndarray:
 
     Closed form: an agent of type θ in basin c is at x_{i,k} = Φ_c^θ(k) x_{i,0} + o_c^θ(k)
     (``eq.closed_loop_affine``, :mod:`equilibrium.protocol`; one type: Φ(k) for every basin and
-    o_c(k) = g^c_k, eq:ctr; section 5: eq:ctrinit), so per episode
+    o_c(k) = g^c_k, eq. (8) eq:ctr; section 5: eq. (31) eq:ctrinit), so per episode
 
         Σ_i x_{i,k} = Σ_{(θ, c)} [Φ_c^θ(k) Σ_{i ∈ (θ, c)} x_{i,0} + n_{θc} o_c^θ(k)],
 

@@ -49,7 +49,7 @@ _GAINS_CACHE: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 def deviation_gains(game, n_agents: int):
     """Riccati gains of agent i's best-response problem when N = ``n_agents`` (cached per game).
 
-    Uniform :class:`~equilibrium.game.Game`: one :class:`DeviationGains` (one recursion, eq:abd-1
+    Uniform :class:`~equilibrium.game.Game`: one :class:`DeviationGains` (one recursion, eq. (6a) eq:abd-1
     with q → q(1 − 1/N)², serves every agent and every target).
 
     :class:`~equilibrium.nonuniform.NonuniformGame` (section 5): a tuple over types θ of tuples over

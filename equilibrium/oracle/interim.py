@@ -33,7 +33,7 @@ def interim_exploitability(game, eq, x0, n_agents: int, *, agent_types=None, pop
                            return_trajectories: bool = False) -> ExploitabilityResult:
     """Interim ε (section 4): agent i knows its own initial state and P0, not the others' states.
 
-    The others' initial states are i.i.d. from P0 and they play ``eq``'s laws (eq:ctr). Agent i
+    The others' initial states are i.i.d. from P0 and they play ``eq``'s laws (eq. (8) eq:ctr). Agent i
     commits to a plan given x_{i,0}; E[J_i] is the tracking cost of m_k = E z_k with weight
     q(1 − 1/N)² plus Q'/2 Σ_k tr Cov(z_k) (independent of the plan), so (:mod:`equilibrium.oracle`)
 
@@ -59,7 +59,7 @@ def interim_exploitability(game, eq, x0, n_agents: int, *, agent_types=None, pop
         :class:`ExploitabilityResult` with setting "interim"; ``agents`` indexes the rows of x0.
 
     Nonuniform game (section 5): each other agent draws its type θ with the game's weights w_θ and
-    x_0 from P0 independently, and plays its per-type law (eq:ctrinit), so in basin D_j^θ it is at
+    x_0 from P0 independently, and plays its per-type law (eq. (31) eq:ctrinit), so in basin D_j^θ it is at
     x_k = Φ_j^θ(k) x_0 + o_j^θ(k) (``closed_loop_transitions``, offsets of ``coefficients``). With
     the basin statistics P_j^θ, E_θ[x_0 1_{D_j^θ}], E_θ[x_0x_0ᵀ 1_{D_j^θ}] (``basin_statistics``;
     second moments only for quadric types, a half-space type has one Φ^θ for all targets and uses

@@ -67,7 +67,7 @@ PolicyFn = Callable[[int, np.ndarray, np.ndarray], np.ndarray]
 class AffineFeedbackPolicy:
     """u_{i,k} = −G_k x_{i,k} − L_k x̄_k − h_{i,k}: per-step affine feedback on the own state and the mean.
 
-    The equilibrium laws u = −K_k x − k_k^{c_i} (eq:ctr; eq:ctrinit per type) are the case L = 0 with
+    The equilibrium laws u = −K_k x − k_k^{c_i} (eq. (8) eq:ctr; eq. (31) eq:ctrinit per type) are the case L = 0 with
     h_{i,k} = k_k^{c_i}: :meth:`from_equilibrium`.
 
     Args:

@@ -26,7 +26,7 @@ def best_responses(game, eq=None, X0=None, *, trajectories=None, agents=None, ag
     """Exact best responses and ε_i of the agents of a finite population (:mod:`equilibrium.oracle`).
 
     Give either an equilibrium and the initial states (every agent plays ``eq``'s feedback laws
-    u = −K_k x − k_k^{c(x_0)}, eq:ctr), or the joint trajectories of any fixed policies.
+    u = −K_k x − k_k^{c(x_0)}, eq. (8) eq:ctr), or the joint trajectories of any fixed policies.
 
     Args:
         game: the :class:`~equilibrium.game.Game`.
@@ -55,7 +55,7 @@ def best_responses(game, eq=None, X0=None, *, trajectories=None, agents=None, ag
     Nonuniform game (section 5): agent i of type θ tracks z_i with (Ad_θ, Bd_θ) and terminal weight
     M_θj for target j; one recursion per type and distinct M_θj (:func:`deviation_gains`), the agent
     part c_i per such group (:func:`_sweep_types`); the others play their per-type laws
-    (eq:ctrinit) from X0, or the given trajectories. The streamed mean uses
+    (eq. (31) eq:ctrinit) from X0, or the given trajectories. The streamed mean uses
     x_{i,k} = Φ_{c_i}^{θ_i}(k) x_{i,0} + o_{c_i}^{θ_i}(k) (``closed_loop_transitions``, offsets of
     ``coefficients``). Cost O(N K n (n + m + l) · groups per type).
     """
@@ -89,7 +89,8 @@ def best_responses(game, eq=None, X0=None, *, trajectories=None, agents=None, ag
 
             def block(idx):
                 return eq.rollout(X0[idx], choice=choice[idx], agent_types=a[idx])
-        source = "per-type equilibrium feedback laws (eq:ctrinit)" if typed else "equilibrium feedback laws (eq:ctr)"
+        source = ("per-type equilibrium feedback laws (eq. (31) eq:ctrinit)" if typed
+                  else "equilibrium feedback laws (eq. (8) eq:ctr)")
     else:
         if X0 is not None:
             raise ValueError("X0 must not be given with trajectories (X[0] holds the initial states)")

@@ -58,7 +58,7 @@ class ExploitabilityResult:
 
     @property
     def max_eps(self) -> float:
-        """max_i ε_i: the ε of the ε-Nash property (Theorem ``theorem:nash``) over the agents evaluated."""
+        """max_i ε_i: the ε of the ε-Nash property (Theorem 9 (``theorem:nash``)) over the agents evaluated."""
         return float(np.max(self.eps))
 
     def __repr__(self) -> str:
@@ -117,7 +117,7 @@ def _sweep(game, dg: DeviationGains, X: np.ndarray, U: np.ndarray, z_of, keep_c:
 
 
 def _forward(game, dg: DeviationGains, x0: np.ndarray, target: np.ndarray, hist: np.ndarray, step=None):
-    """Best-response trajectories: u_k = −K'_k x_k − S'_k⁻¹Bdᵀ(b^{j*}_{k+1} + c_{k+1}) (eq:ctr).
+    """Best-response trajectories: u_k = −K'_k x_k − S'_k⁻¹Bdᵀ(b^{j*}_{k+1} + c_{k+1}) (eq. (8) eq:ctr).
 
     ``target`` indexes the rows of ``dg.b``; ``step`` (default ``game.step``) is (X, U) ↦ next X."""
     K = game.steps
@@ -227,6 +227,6 @@ def _sweep_types(game, groups, X: np.ndarray, U: np.ndarray, a: np.ndarray, z_fo
 
 def _closed_loop_affine(game, eq):
     """Φ (K+1, n, n), g (K+1, l, n) of a uniform equilibrium: x_k = Φ_k x_0 + g^j_k (views of
-    ``eq.closed_loop_affine``, eq:ctr)."""
+    ``eq.closed_loop_affine``, eq. (8) eq:ctr)."""
     Phi, off = eq.closed_loop_affine
     return Phi[0, 0], np.swapaxes(off[0], 0, 1)

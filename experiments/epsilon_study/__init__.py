@@ -12,17 +12,17 @@ every method of a (seed, N), i.e. common random numbers). For every agent i,
 
     ε_i = J_i(u_i*, u_{−i}*) − min_{u_i} J_i(u_i, u_{−i}*)  ≥ 0
 
-in the exact discrete game (Theorem ``theorem:nash`` made quantitative), computed by the exact
+in the exact discrete game (Theorem 9 (``theorem:nash``) made quantitative), computed by the exact
 oracle :mod:`equilibrium.oracle` (``best_responses``).
 
 * ``setting = "known"`` (paper section 3): the agents know X0. All fixed points of the finite
-  split map F for Empirical(X0) are computed (Theorem ``theorem:fixed1`` / eq:finiteop), the
+  split map F for Empirical(X0) are computed (Theorem 5 (``theorem:fixed1``) / eq:finiteop), the
   lowest-social-cost one is selected and every agent plays its laws u = −K_k x − k_k^{c_i}
-  (eq:ctr). ``eps_*`` are statistics over the N agents of the exact ε_i. If F has no fixed point
-  (possible for l = 2, Theorem ``theorem:fixed1`` (iii)), ``n_equilibria = 0`` and the ε columns are
+  (eq. (8) eq:ctr). ``eps_*`` are statistics over the N agents of the exact ε_i. If F has no fixed point
+  (possible for l = 2, Theorem 5 (``theorem:fixed1``) (iii)), ``n_equilibria = 0`` and the ε columns are
   empty.
 * ``setting = "distribution"`` (section 4): the agents know only P0. The fixed points of F_s for the
-  Gaussian P0 are computed once per process (Theorem ``lemma:existance11``), the lowest-social-cost
+  Gaussian P0 are computed once per process (Theorem 6 (``lemma:existance11``)), the lowest-social-cost
   one is selected, and the agents play its laws from the drawn X0. Two gaps are reported:
   ``eps_*`` — the realized (ex post) ε_i: agent i's best response knowing the realized X0 (hence
   the others' realized trajectories); ``interim_eps_*`` — the interim ε_i(x_{i,0}): agent i knows

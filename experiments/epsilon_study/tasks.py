@@ -288,7 +288,7 @@ def _eps_stats(values: np.ndarray, prefix: str) -> dict[str, float]:
 
 
 def _realized_mean_path(eq, X0: np.ndarray, choice: np.ndarray) -> np.ndarray:
-    """(K+1, n) mean of the N agents playing eq's laws from X0 (eq:ctr), in O(K n).
+    """(K+1, n) mean of the N agents playing eq's laws from X0 (eq. (8) eq:ctr), in O(K n).
 
     The laws are affine in the state, so the mean obeys x̄_{k+1} = Acl_k x̄_k − Bd Σ_j ν_j k_k^j with
     ν_j = counts_j / N (the same recursion as each agent's, with the feedforwards averaged).
