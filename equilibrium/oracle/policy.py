@@ -48,7 +48,7 @@ from scipy import stats
 from ..nonuniform import NonuniformGame
 from .realized import best_responses
 from .realized import exploitability as _exploitability_of_fixed_policies
-from .sweep import ExploitabilityResult
+from .sweep import EpsSummary, ExploitabilityResult
 
 __all__ = [
     "AffineFeedbackPolicy",
@@ -175,7 +175,7 @@ def policy_rollout(game, policy: PolicyFn, X0, *, agent_types=None, detect_mean:
 
 # ---------------------------------------------------------------------------- result
 @dataclass(frozen=True, eq=False)
-class PolicyExploitability:
+class PolicyExploitability(EpsSummary):
     """Exploitability of a population policy on known initial states (module docstring).
 
     Attributes (N agents, A evaluated):
@@ -208,14 +208,6 @@ class PolicyExploitability:
     @property
     def n_agents(self) -> int:
         return self.states.shape[1]
-
-    @property
-    def mean_eps(self) -> float:
-        return float(np.mean(self.eps))
-
-    @property
-    def max_eps(self) -> float:
-        return float(np.max(self.eps))
 
     @property
     def mean_cost(self) -> float:

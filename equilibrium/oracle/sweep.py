@@ -11,8 +11,24 @@ from .precision import warn_if_inconsistent
 
 
 # ---------------------------------------------------------------------------- result
+class EpsSummary:
+    """``mean_eps`` / ``max_eps`` of a result holding the evaluated agents' ε in ``eps``."""
+
+    eps: np.ndarray
+
+    @property
+    def mean_eps(self) -> float:
+        """Average ε over the agents evaluated."""
+        return float(np.mean(self.eps))
+
+    @property
+    def max_eps(self) -> float:
+        """max_i ε_i: the ε of the ε-Nash property (Theorem 9 (``theorem:nash``)) over the agents evaluated."""
+        return float(np.max(self.eps))
+
+
 @dataclass(frozen=True, eq=False)
-class ExploitabilityResult:
+class ExploitabilityResult(EpsSummary):
     """Each listed agent's equilibrium cost, exact best-response cost and gap.
 
     Attributes (A = number of agents evaluated, l targets, K steps):
@@ -50,16 +66,6 @@ class ExploitabilityResult:
     def __post_init__(self):
         # a posteriori precision check: Game.cost and the Riccati sweep must agree (oracle.precision)
         warn_if_inconsistent(self.eps, self.equilibrium_cost, self.best_response_cost, stacklevel=5)
-
-    @property
-    def mean_eps(self) -> float:
-        """Average ε over the agents evaluated."""
-        return float(np.mean(self.eps))
-
-    @property
-    def max_eps(self) -> float:
-        """max_i ε_i: the ε of the ε-Nash property (Theorem 9 (``theorem:nash``)) over the agents evaluated."""
-        return float(np.max(self.eps))
 
     def __repr__(self) -> str:
         return (f"ExploitabilityResult(setting={self.setting!r}, N={self.n_agents}, agents={self.agents.size}, "
