@@ -130,13 +130,18 @@ def bench_quadric_exhaustive(sizes, repeats: int) -> None:
               f"ratio {t_exh / t_ms:.1f}x")
 
 
-def bench_halfspace_enumeration(repeats: int) -> None:
+def _halfspace_instance(N: int):
+    """Two half-space types (one terminal weight each), n = 2, K = 30, and N agents drawn with seed 3."""
     eye = np.eye(2)
     types = [AgentType(A=eye, B=eye, M=50.0, weight=0.3), AgentType(A=[[1.0, 0.1], [0.0, 1.0]], B=eye, M=50.0)]
     game = NonuniformGame(types, [[-20.0, 0.0], [20.0, 0.0]], q=1.0, r=1.0, T=1.0, steps=30)
     rng = np.random.default_rng(3)
-    X0 = rng.multivariate_normal([0.5, 5.0], 15.0 * eye, 60)
-    a = rng.integers(0, 2, 60)
+    X0 = rng.multivariate_normal([0.5, 5.0], 15.0 * eye, N)
+    return game, X0, rng.integers(0, 2, N)
+
+
+def bench_halfspace_enumeration(repeats: int) -> None:
+    game, X0, a = _halfspace_instance(60)
     t = best_time(lambda: game.fixed_points(Empirical(X0), agent_types=a), repeats)
     eqs = game.fixed_points(Empirical(X0), agent_types=a)
     print(f"half-space count enumeration (N = 60, n = 2, K = 30): {t:.3f} s; {eqs.method}; counts by type "
@@ -153,12 +158,7 @@ def _digest(eqs) -> str:
 
 
 def bench_untouched(repeats: int) -> None:
-    eye = np.eye(2)
-    types = [AgentType(A=eye, B=eye, M=50.0, weight=0.3), AgentType(A=[[1.0, 0.1], [0.0, 1.0]], B=eye, M=50.0)]
-    game = NonuniformGame(types, [[-20.0, 0.0], [20.0, 0.0]], q=1.0, r=1.0, T=1.0, steps=30)
-    rng = np.random.default_rng(3)
-    X0 = rng.multivariate_normal([0.5, 5.0], 15.0 * eye, 200)
-    a = rng.integers(0, 2, 200)
+    game, X0, a = _halfspace_instance(200)
     runs = [("half-space count enumeration, N = 200", lambda: game.fixed_points(Empirical(X0), agent_types=a))]
     for name in ("paper_binary", "paper_three_targets"):
         p = preset(name)
