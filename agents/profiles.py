@@ -48,6 +48,9 @@ class TrainingProfile:
         shared_timesteps: budget of the parameter-sharing PPO learner (agent-steps).
         shared_n_envs: copies of the N-agent env concatenated by SuperSuit.
         shared_kwargs: PPO keyword arguments of the parameter-sharing learner.
+        shared_residual_kwargs: what changes in ``shared_kwargs`` for the residual form
+            (``SharedTask(residual=...)``): the corrections explore with std e⁻³ of the action scale
+            (the base law is already close; a wide Gaussian degrades it while PPO shrinks its std).
     """
 
     name: str
@@ -61,6 +64,7 @@ class TrainingProfile:
     shared_timesteps: int = 200_000
     shared_n_envs: int = 2
     shared_kwargs: dict = field(default_factory=dict)
+    shared_residual_kwargs: dict = field(default_factory=lambda: {"policy_kwargs": {"log_std_init": -3.0}})
 
     def __post_init__(self):
         for algo, t in self.timesteps.items():

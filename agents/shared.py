@@ -57,6 +57,9 @@ __all__ = [
 ]
 
 
+RESIDUAL_LAWS = (None, "mfg", "no_social")
+
+
 class ScaledActions(BaseParallelWrapper):
     """Actions in [−1, 1]^m for every agent, mapped to physical units: u = b · clip(a, −1, 1).
 
@@ -105,7 +108,7 @@ class ResidualActions(ScaledActions):
     learner starts from that structure and learns a correction of at most ρ (in units of b).
     """
 
-    def __init__(self, env, base, scale=None, residual_scale=0.3):
+    def __init__(self, env, base, scale=None, residual_scale=0.1):
         super().__init__(env, scale)
         self.base = base
         self.rho = float(residual_scale)
@@ -238,11 +241,16 @@ class SharedTask:
             of paper_binary (their largest |u| component is ≈ 40).
         shaping: None, "no_social" or "mfg": potential-based reward shaping (:class:`SharedShaping`)
             with the q = 0 LQR cost-to-go or the equilibrium's (lowest social cost, of the population).
-        residual: None, or "mfg": the learner outputs a correction around the MFG law of P0's
-            lowest-cost equilibrium with the target re-chosen by cost-to-go (:class:`ResidualActions`
-            with :class:`~agents.population.ClosedLoopTracking`; uniform presets): a learner that
-            starts from the mean-field structure (it knows that equilibrium), not from scratch.
-        residual_scale: ρ of the residual form.
+        residual: None, "mfg" or "no_social": the learner outputs a correction around a base law with
+            the target re-chosen by cost-to-go (:class:`ResidualActions` with
+            :class:`~agents.population.ClosedLoopTracking`; uniform presets). "mfg": the MFG law of P0's
+            lowest-cost equilibrium — a learner that starts from the mean-field structure (it knows
+            that equilibrium); "no_social": the q = 0 LQR towards the nearest target (it knows the
+            dynamics and the targets, not the social term nor any equilibrium).
+        residual_scale: ρ of the residual form (the largest correction, in units of ``action_scale``).
+            0.1 by default, chosen on validation draws of X0 (``default_rng(5·10⁶ + s)``, never the
+            evaluation populations of ``collective-choice learn``) among {0.05, 0.1, 0.3} with the
+            profile's ``shared_residual_kwargs`` (docs/learned_populations.md).
     """
 
     n_agents: int
@@ -252,7 +260,7 @@ class SharedTask:
     action_scale: float | None = 50.0
     shaping: str | None = "no_social"
     residual: str | None = None
-    residual_scale: float = 0.3
+    residual_scale: float = 0.1
 
     def __post_init__(self):
         if isinstance(self.n_agents, bool) or not isinstance(self.n_agents, int) or self.n_agents < 1:
@@ -261,12 +269,15 @@ class SharedTask:
             raise ValueError(f"shaping must be None, 'no_social' or 'mfg', got {self.shaping!r}")
         if self.observation not in ("local", "mean"):
             raise ValueError(f"observation must be 'local' or 'mean', got {self.observation!r}")
-        if self.residual not in (None, "mfg"):
-            raise ValueError(f"residual must be None or 'mfg', got {self.residual!r}")
+        if self.residual not in RESIDUAL_LAWS:
+            raise ValueError(f"residual must be one of {RESIDUAL_LAWS}, got {self.residual!r}")
+        if not (isinstance(self.residual_scale, int | float) and not isinstance(self.residual_scale, bool)
+                and np.isfinite(self.residual_scale) and self.residual_scale > 0):
+            raise ValueError(f"residual_scale must be a finite number > 0, got {self.residual_scale!r}")
         # the residual's base law and the shaping potentials take no agent types: one-type games only
         several_types = self.n_types > 1  # also checks the preset name
         if self.residual is not None and several_types:
-            raise ValueError("residual='mfg' supports uniform presets only")
+            raise ValueError(f"residual={self.residual!r} supports uniform presets only")
         if several_types and self.shaping is not None:
             raise ValueError(f"shaping must be None for a nonuniform preset ({self.preset!r}): the shaping "
                              f"potentials are uniform-game cost-to-go functions, got {self.shaping!r}")
@@ -290,10 +301,13 @@ class SharedTask:
         """The base population policy of the residual form (None without residual)."""
         if self.residual is None:
             return None
-        from .policies import MFGPolicy
+        from .policies import MFGPolicy, NoSocialPolicy
         from .population import ClosedLoopTracking
 
-        return ClosedLoopTracking(MFGPolicy(self.game().fixed_points(self.population())[0]))
+        game = self.game()
+        if self.residual == "no_social":
+            return ClosedLoopTracking(NoSocialPolicy(game))
+        return ClosedLoopTracking(MFGPolicy(game.fixed_points(self.population())[0]))
 
     def make_env(self, scaled: bool = True, **kw):
         """The ParallelEnv (float32 observations); for training (``scaled``): actions in [−1, 1] and
@@ -440,6 +454,13 @@ class SharedLearner:
 SHARED_ALGOS = ("ppo", "sac")
 
 
+def _merged(kw: dict, overrides: dict) -> dict:
+    """``kw`` updated by ``overrides``, ``policy_kwargs`` merged key by key (fresh dicts)."""
+    out = {**kw, **overrides}
+    out["policy_kwargs"] = {**kw.get("policy_kwargs", {}), **overrides.get("policy_kwargs", {})}
+    return out
+
+
 def train_shared(task: SharedTask, profile: str | TrainingProfile = "quick", seed: int = 0, *, algo: str = "ppo",
                  timesteps: int | None = None, tensorboard_log: str | None = None, progress_bar: bool = False,
                  verbose: int = 0, torch_threads: int = 1, callback=None) -> SharedLearner:
@@ -453,7 +474,8 @@ def train_shared(task: SharedTask, profile: str | TrainingProfile = "quick", see
     Args:
         task: the :class:`SharedTask`.
         profile: a :class:`TrainingProfile` or its name; uses ``shared_timesteps``, ``shared_n_envs``,
-            ``shared_kwargs`` (PPO) or ``algo_kwargs["sac"]`` (SAC).
+            ``shared_kwargs`` (PPO; updated by ``shared_residual_kwargs`` for a residual task) or
+            ``algo_kwargs["sac"]`` (SAC).
         seed: seeds the learner (torch, numpy) and the envs' initial-state draws.
         algo: "ppo" or "sac".
         timesteps: override of the budget (agent-steps: each env step of the N-agent game counts N).
@@ -469,7 +491,7 @@ def train_shared(task: SharedTask, profile: str | TrainingProfile = "quick", see
     _sb3.configure_torch(torch_threads)
     kw = dict(prof.shared_kwargs) if algo == "ppo" else prof.kwargs("sac")
     kw.pop("noise_std", None)
-    kw["policy_kwargs"] = dict(kw.get("policy_kwargs", {}))
+    kw = _merged(kw, prof.shared_residual_kwargs if task.residual is not None and algo == "ppo" else {})
     gamma = kw.get("gamma", 1.0)
     venv = make_shared_vec_env(task, prof.shared_n_envs, seed=seed, gamma=gamma)
     total = int(prof.shared_timesteps if timesteps is None else timesteps)

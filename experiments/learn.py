@@ -31,7 +31,10 @@ Learners (``--learners``):
 * ``shared_ppo``, ``shared_sac`` — parameter sharing (IPPO-style PPO, shared SAC) on the
   PettingZoo env (:func:`agents.shared.train_shared`), observation ``--observation``;
 * ``shared_ppo_mfg`` — shared PPO in residual form around the MFG law of P0's lowest-cost
-  equilibrium (``SharedTask(residual="mfg")``): it starts from the mean-field structure.
+  equilibrium (``SharedTask(residual="mfg")``): it starts from the mean-field structure;
+* ``shared_ppo_no_social`` — shared PPO in residual form around the q = 0 LQR towards the nearest
+  target (``SharedTask(residual="no_social")``): it knows the dynamics and the targets, and must learn
+  the social term's correction from rewards.
 
 The FP learners know the model (dynamics, costs, X0): they are planners, reported as such. Writes
 ``learn_results.json`` (one row per run, with curves), ``learn_summary.md`` (means and 95 %
@@ -51,7 +54,8 @@ import numpy as np
 
 __all__ = ["LEARNERS", "LearnConfig", "add_arguments", "evaluate_population", "main", "run_learner"]
 
-LEARNERS = ("mfg_p0", "fp", "fp_finite", "rl_fp", "shared_ppo", "shared_ppo_mfg", "shared_sac")
+LEARNERS = ("mfg_p0", "fp", "fp_finite", "rl_fp", "shared_ppo", "shared_ppo_mfg", "shared_ppo_no_social", "shared_sac")
+RESIDUAL_LEARNERS = {"shared_ppo_mfg": "mfg", "shared_ppo_no_social": "no_social"}
 MODEL_LEARNERS = ("mfg_p0", "fp", "fp_finite")
 EVAL_SEED_OFFSET = 10**6
 
@@ -246,8 +250,8 @@ def run_learner(cfg: LearnConfig, learner: str, N: int, seed: int) -> dict:
         row = _run_fp(cfg, game, pop, N, seed, X0, types, finite=learner == "fp_finite")
     elif learner == "rl_fp":
         row = _run_rl_fp(cfg, game, pop, N, seed, X0, types)
-    elif learner == "shared_ppo_mfg":
-        row = _run_shared(cfg, game, pop, N, seed, X0, types, "ppo", residual="mfg")
+    elif learner in RESIDUAL_LEARNERS:
+        row = _run_shared(cfg, game, pop, N, seed, X0, types, "ppo", residual=RESIDUAL_LEARNERS[learner])
     else:
         row = _run_shared(cfg, game, pop, N, seed, X0, types, learner.removeprefix("shared_"))
     m, lo, hi = _ci(row["interim"])
@@ -313,7 +317,7 @@ def plot_curves(rows: list[dict], path: Path) -> Path | None:
         return None
     fig, (a1, a2) = figure(1, 2, size=(9.0, 3.6))
     colors = {"mfg_p0": "#7f7f7f", "fp": "#1f77b4", "fp_finite": "#2ca02c", "rl_fp": "#d62728", "shared_ppo": "#9467bd",
-              "shared_ppo_mfg": "#e377c2", "shared_sac": "#8c564b"}
+              "shared_ppo_mfg": "#e377c2", "shared_ppo_no_social": "#bcbd22", "shared_sac": "#8c564b"}
     seen = set()
     for r in rows:
         c = r["curve"]

@@ -52,8 +52,9 @@ def test_adapter_reproduces_the_env_rollout(task, algo, tmp_path):
                                   U2)
 
 
-def test_residual_actions_zero_correction_plays_the_base():
-    task = SharedTask(5, steps=12, residual="mfg")
+@pytest.mark.parametrize("law", ["mfg", "no_social"])
+def test_residual_actions_zero_correction_plays_the_base(law):
+    task = SharedTask(5, steps=12, residual=law)
     env = task.make_env()
     X0 = task.population().sample(5, np.random.default_rng(3))
     env.reset(options={"X0": X0})
@@ -64,8 +65,30 @@ def test_residual_actions_zero_correction_plays_the_base():
         Xs.append(np.array(base.states))
     X_ref, _ = policy_rollout(base.game, task.residual_base(), X0)
     np.testing.assert_allclose(np.stack(Xs), X_ref, atol=1e-9 * np.abs(X_ref).max())
+    if law == "no_social":  # independent reference: the q = 0 LQR's own start-choice rollout
+        X_lqr, _ = NoSocialPolicy(base.game).rollout(X0)
+        np.testing.assert_allclose(np.stack(Xs), X_lqr, atol=1e-9 * np.abs(X_lqr).max())
     with pytest.raises(ValueError, match="residual"):
         SharedTask(3, residual="nash")
+    for bad in (0.0, -0.1, float("nan"), float("inf"), True):
+        with pytest.raises(ValueError, match="residual_scale"):
+            SharedTask(3, residual=law, residual_scale=bad)
+
+
+def test_residual_task_explores_with_the_profiles_residual_std():
+    """The residual form's PPO starts with the profile's ``shared_residual_kwargs`` (log std −3), the
+    from-scratch form with ``shared_kwargs``' own."""
+    from agents.profiles import profile
+
+    prof = profile("test")
+    res = train_shared(SharedTask(3, steps=6, residual="mfg"), prof, seed=0, timesteps=64)
+    plain = train_shared(SharedTask(3, steps=6), prof, seed=0, timesteps=64)
+    want_res = prof.shared_residual_kwargs["policy_kwargs"]["log_std_init"]
+    want_plain = prof.shared_kwargs["policy_kwargs"].get("log_std_init", 0.0)
+    assert want_res != want_plain
+    # one PPO update moves log_std by at most ~lr·epochs; the initial values are far apart
+    assert abs(float(res.model.policy.log_std.detach().mean()) - want_res) < 0.05
+    assert abs(float(plain.model.policy.log_std.detach().mean()) - want_plain) < 0.05
 
 
 def test_nonuniform_adapter_needs_types():
