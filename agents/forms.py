@@ -35,7 +35,8 @@ def value_potential(mfg, k: int, X: np.ndarray, *, agent_types=None) -> np.ndarr
     ``agents.shared.SharedShaping``; X (B, n), ``agent_types`` (B,))."""
     if k >= mfg.game.steps:
         return np.zeros(X.shape[0])
-    return -np.min(mfg.values(k, X, agent_types=agent_types), axis=1)
+    phi = mfg.values(k, X, agent_types=agent_types).min(axis=1)
+    return np.negative(phi, out=phi)
 
 
 def target_features(mfg, k: int, X: np.ndarray, action_scale, *, agent_types=None) -> np.ndarray:

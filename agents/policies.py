@@ -300,7 +300,8 @@ def _uniform(k: np.ndarray):
 
 
 def _steps(k, N: int, K: int) -> np.ndarray | int:
-    if np.ndim(k) == 0:
+    """``k`` as an int (one step for the batch) or an (N,) int array, checked to lie in 0…K."""
+    if isinstance(k, int | np.integer) or np.ndim(k) == 0:
         k = int(k)
         if not 0 <= k <= K:
             raise ValueError(f"k must be in 0..{K}, got {k}")
@@ -342,6 +343,7 @@ class TrackingPolicy(Policy):
         self._chooser = chooser
         self._control = None  # an exact per-step law (MFGPolicy: the equilibrium's control)
         self._choice: np.ndarray | None = None
+        self._value_form: tuple[np.ndarray, np.ndarray] | None = None  # one-type fast path of values()
 
     def reset(self) -> None:
         super().reset()
@@ -352,12 +354,44 @@ class TrackingPolicy(Policy):
         return self.game.check_agent_types(self.agent_types if agent_types is None else agent_types, N)
 
     def values(self, k, X: np.ndarray, *, agent_types=None) -> np.ndarray:
-        """(N, l) cost-to-go V_{j,k}^{θ_i}(x_i) = ½xᵀΓ_{j,k}^θx + β_{j,k}^θᵀx + δ_{j,k}^θ (per-row k allowed)."""
+        """(N, l) cost-to-go V_{j,k}^{θ_i}(x_i) = ½xᵀΓ_{j,k}^θx + β_{j,k}^θᵀx + δ_{j,k}^θ (per-row k allowed).
+
+        One type and one step k for the whole batch (the shaping potentials' case, every step of every
+        shared-learner env) take :meth:`_values_one_type`: the same quadratic forms as one (l, n² + n) matrix
+        of step k applied to the rows' features (x xᵀ, x); otherwise the coefficients are gathered per row.
+        """
         X = np.asarray(X, dtype=float)
         a = self.types(X.shape[0], agent_types=agent_types)
         k = _steps(k, X.shape[0], self.game.steps)
+        if isinstance(k, int) and self.Gamma.shape[0] == 1:
+            return self._values_one_type(k, X)
         G, b, d = self.Gamma[a, k], self.beta[a, k], self.delta[a, k]   # (N, l, n, n), (N, l, n), (N, l)
         return 0.5 * np.einsum("ni,njik,nk->nj", X, G, X) + np.einsum("nji,ni->nj", b, X) + d
+
+    def _values_one_type(self, k: int, X: np.ndarray) -> np.ndarray:
+        """:meth:`values` of a one-type policy at one step k: V_{j,k}(x) = Σ_f W_{k,f,j} φ_f(x) + δ_{j,k} with the
+        features φ(x) = (vec(x xᵀ), x) ∈ R^{n² + n} and W_k = [½ vec(Γ_{j,k}), β_{j,k}]_j (n² + n, l).
+
+        The agents sit on the last axis (features (n² + n, 1, N), products (n² + n, l, N), values (l, N),
+        returned transposed as (N, l)), so every product runs along the N agents rather than the short n or l
+        axes, and the sum over f is a plain sequential reduction: no BLAS call, so a row's value does not depend
+        on how many rows are evaluated with it (the native and SuperSuit shared routes evaluate E N and N rows).
+        """
+        if self._value_form is None:
+            G, b, d = self.Gamma[0], self.beta[0], self.delta[0]  # (K+1, l, n, n), (K+1, l, n), (K+1, l)
+            K1, l, n = b.shape
+            W = np.concatenate([0.5 * np.reshape(G, (K1, l, n * n)), b], axis=2)  # (K+1, l, n² + n)
+            self._value_form = (np.ascontiguousarray(W.transpose(0, 2, 1)[..., None]),
+                                np.ascontiguousarray(d[:, :, None]))
+        W, d = self._value_form  # (K+1, n² + n, l, 1), (K+1, l, 1)
+        N, n = X.shape
+        XT = X.T[:, None, :]  # (n, 1, N)
+        F = np.empty((n * n + n, 1, N))
+        np.multiply(XT[:, None], XT[None, :], out=F[: n * n].reshape(n, n, 1, N))
+        F[n * n:] = XT
+        V = np.add.reduce(W[k] * F, axis=0)  # (l, N)
+        V += d[k]
+        return V.T
 
     def target_controls(self, k, X: np.ndarray, *, agent_types=None) -> np.ndarray:
         """(N, l, m) the tracking control towards every target, −K_{j,k}^θ x − f_{j,k}^θ (k < K)."""

@@ -330,7 +330,9 @@ def make_shared_vec_env(task: SharedTask, n_envs: int = 1, seed: int | None = No
     (SuperSuit's ``pettingzoo_env_to_vec_env_v1`` + ``concat_vec_envs_v1``). Both play the same episodes,
     seed for seed (copy c reset with seed + c), with the same observations, rewards and dones.
     """
-    from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    from .vector import ArrayVecMonitor
 
     if vectorization not in ("native", "supersuit"):
         raise ValueError(f"vectorization must be 'native' or 'supersuit', got {vectorization!r}")
@@ -348,7 +350,7 @@ def make_shared_vec_env(task: SharedTask, n_envs: int = 1, seed: int | None = No
         venv = ss.pettingzoo_env_to_vec_env_v1(task.make_env())
         venv = ss.concat_vec_envs_v1(venv, int(n_envs), num_cpus=0, base_class="stable_baselines3")
         venv = SeedableSB3VecEnv(venv.venv)
-    venv = VecMonitor(venv)
+    venv = ArrayVecMonitor(venv)  # SB3's VecMonitor without its per-sub-env loop at every step (same infos)
     if seed is not None:
         venv.seed(seed)
     if normalize:

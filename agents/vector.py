@@ -33,18 +33,23 @@ also has ``reward_scale`` (rewards −c × cost, infos unscaled).
 from __future__ import annotations
 
 import copy
+import time
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 from gymnasium.vector import AutoresetMode, VectorWrapper
 from gymnasium.vector.utils import batch_space
+from stable_baselines3.common.vec_env import VecMonitor
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv
+
+from envs.collective_choice.observations import field_slices
 
 from .forms import RESIDUAL_BASES, closed_loop_control, target_features, value_potential
 
 __all__ = [
     "ARRAY_FORM_KEYS",
+    "ArrayVecMonitor",
     "DeviationSB3VecEnv",
     "NotVectorizedError",
     "SharedSB3VecEnv",
@@ -112,6 +117,41 @@ class _Lockstep(VecEnv):
         seeds = self._seeds
         self._reset_seeds()
         return None if all(s is None for s in seeds) else seeds
+
+
+class ArrayVecMonitor(VecMonitor):
+    """SB3's ``VecMonitor`` with its per-step bookkeeping as array operations (used by
+    :func:`agents.shared.make_shared_vec_env` on both of its routes).
+
+    ``VecMonitor.step_wait`` tests ``dones[i]`` for every sub-env in a Python loop at every step; here the returns
+    and lengths are accumulated as arrays (as VecMonitor does) and only the sub-envs whose episode ended are
+    visited, with VecMonitor's own code for them: the same ``episode`` infos ``{"r", "l", "t"}`` and
+    ``info_keywords``, episode counts, resets and ``results_writer`` rows, in the same order. A subclass, so SB3's
+    ``is_vecenv_wrapped(env, VecMonitor)`` and ``evaluate_policy``'s monitor check see it.
+    """
+
+    def step_wait(self):
+        obs, rewards, dones, infos = self.venv.step_wait()
+        self.episode_returns += rewards
+        self.episode_lengths += 1
+        new_infos = list(infos)
+        if not dones.any():
+            return obs, rewards, dones, new_infos
+        for i in np.flatnonzero(dones).tolist():  # loop over the ended episodes only (VecMonitor's body)
+            info = infos[i].copy()
+            episode_return = self.episode_returns[i]
+            episode_length = self.episode_lengths[i]
+            episode_info = {"r": episode_return, "l": episode_length, "t": round(time.time() - self.t_start, 6)}
+            for key in self.info_keywords:
+                episode_info[key] = info[key]
+            info["episode"] = episode_info
+            self.episode_count += 1
+            self.episode_returns[i] = 0
+            self.episode_lengths[i] = 0
+            if self.results_writer:
+                self.results_writer.write_row(episode_info)
+            new_infos[i] = info
+        return obs, rewards, dones, new_infos
 
 
 # ---------------------------------------------------------------------------- deviation env
@@ -302,8 +342,6 @@ def make_native_vec_env(task, n_envs: int, *, reward_scale: float = 1.0):
     """The native route of :func:`agents.deviators.make_vec_env`: VecMonitor (true returns) then the reward
     scale over :class:`DeviationSB3VecEnv` over the task's vectorized forms over the vector deviation env
     (oracle off, autoreset DISABLED)."""
-    from stable_baselines3.common.vec_env import VecMonitor
-
     from envs.deviation_vector import DeviationVectorEnv
 
     if not native_supported(task):
@@ -418,18 +456,21 @@ class SharedSB3VecEnv(_Lockstep):
         if self._obs.mode not in ("local", "mean"):
             raise NotVectorizedError(f"SharedSB3VecEnv supports the 'local' and 'mean' observations, got "
                                      f"{self._obs.mode!r}")
+        self._obs_mean = "mean" in field_slices(self._obs.mode, base.game.n, base.game.l)
         self._X = None
         self._mean = None
         self._k = 0
+        self._end = min(int(base.max_cycles), self._core.steps)
         self._phi = None
+        self._clip_key, self._clip_needed = None, True
         self.last_step: dict[str, np.ndarray] = {}
 
     def _row_means(self, X: np.ndarray) -> np.ndarray:
-        """(E N, n) each row's copy mean x̄_k (the realized mean of its N agents, as the core computes it)."""
+        """(E, n) each copy's mean x̄_k (the realized mean of its N agents, as the core computes it)."""
         N, E = self.n_agents, self.n_copies
         m = np.add.reduce(X.reshape(E, N, -1), axis=1)
         m /= N
-        return np.repeat(m, N, axis=0)
+        return m
 
     def reset(self):
         seeds = self._seed_list()
@@ -443,59 +484,80 @@ class SharedSB3VecEnv(_Lockstep):
             t = np.concatenate(types)
             self._core.set_agent_types(t)
             self._obs.set_types(t)
+        base = self.envs[0]
         self._k = 0
+        self._end = min(int(base.max_cycles), self._core.steps)  # read at reset, as the env does
         self._mean = self._row_means(self._X)
         if self._values is not None:
             self._phi = self._potential()
         self._reset_options()
         self.reset_infos = [{} for _ in range(self.num_envs)]
-        return self._obs.build(self._X, 0, self._mean)
+        return self._build_obs(self._X, 0, self._mean)
 
     def _potential(self) -> np.ndarray:
         return value_potential(self._values, self._k, self._X)
 
+    def _build_obs(self, X: np.ndarray, k: int, mean: np.ndarray) -> np.ndarray:
+        """The env's observation builder on all E N rows (x̄ repeated per copy only if the mode shows it)."""
+        if self._obs_mean:
+            mean = np.repeat(mean, self.n_agents, axis=0)
+        return self._obs.build(X, k, mean)
+
+    def _env_clips(self, bound: np.ndarray) -> bool:
+        """Whether the env's clip to its (read-only) ``action_bound`` can change a control: not when every
+        control is b · clip(a, −1, 1) with |b| ≤ the bound (cached per bound array)."""
+        if bound is not self._clip_key:
+            self._clip_key = bound
+            self._clip_needed = not (self._bound is not None and self._action_maps[0] is None
+                                     and bool(np.all(np.abs(self._bound) <= bound)))
+        return self._clip_needed
+
     def step_wait(self):
-        if self._X is None:
+        X = self._X
+        if X is None:
             raise RuntimeError("step() called before reset()")
-        base, core = self.envs[0], self._core
-        U = np.array(self._actions, dtype=np.float64).reshape(self.num_envs, -1)
+        base, core, n_envs = self.envs[0], self._core, self.num_envs
+        U = np.array(self._actions, dtype=np.float64).reshape(n_envs, -1)
         if not np.isfinite(U).all():
             bad = np.flatnonzero(~np.isfinite(U).all(axis=1))
             raise ValueError(f"actions must be finite: sub-envs {bad[:10].tolist()} have NaN or inf actions")
         if self._action_maps[0] is not None:  # a wrapper's own map, per copy (it may use the copy's mean)
             N, k = self.n_agents, self._k
-            U = np.concatenate([f(k, self._X[c * N:(c + 1) * N], U[c * N:(c + 1) * N])
+            U = np.concatenate([f(k, X[c * N:(c + 1) * N], U[c * N:(c + 1) * N])
                                 for c, f in enumerate(self._action_maps)])  # loop over copies
-        elif self._scaled:  # ScaledActions: u = b · clip(a, −1, 1), then the env's own clip to its bound
-            U = self._bound * np.clip(U, -1.0, 1.0)
-        if base.clip_actions:
+        elif self._scaled:  # ScaledActions: u = b · clip(a, −1, 1) (U is finite: min/max is np.clip)
+            np.minimum(U, 1.0, out=U)
+            np.maximum(U, -1.0, out=U)
+            U *= self._bound
+        if base.clip_actions and self._env_clips(base.action_bound):  # the env's own clip to its bound
             np.minimum(U, base.action_bound, out=U)
             np.maximum(U, -base.action_bound, out=U)
-        social, control = core.stage_cost(self._X, U, self._mean)
-        X = core.transition(self._X, U)
+        social, control = core.stage_cost(X, U, np.repeat(self._mean, self.n_agents, axis=0))
+        X = core.transition(X, U)
         self._k = k = self._k + 1
         terminated = k >= core.steps
-        terminal = core.terminal_cost(X) if terminated else np.zeros(self.num_envs)
+        terminal = core.terminal_cost(X) if terminated else np.zeros(n_envs)
         rewards = social + control
-        rewards += terminal
+        if terminated:
+            rewards += terminal
         np.negative(rewards, out=rewards)
         self._X = X
         self._mean = self._row_means(X)
-        obs = self._obs.build(X, k, self._mean)
+        obs = self._build_obs(X, k, self._mean)
         if self._values is not None:
             phi = self._potential()
-            rewards = rewards + (phi - self._phi)
+            rewards += phi - self._phi  # SharedShaping: r + (Φ_{k+1} − Φ_k)
             self._phi = phi
         self.last_step = {"social": social, "control": control, "terminal": terminal}
-        truncated = (not terminated) and k >= min(int(base.max_cycles), core.steps)
-        infos = [{} for _ in range(self.num_envs)]
-        done = np.full(self.num_envs, terminated or truncated)
+        truncated = (not terminated) and k >= self._end
+        infos = [{} for _ in range(n_envs)]
         if terminated or truncated:  # the copies end together (same K); SB3: reset at once
             for i, d in enumerate(infos):
                 d["terminal_observation"] = obs[i]
                 d["TimeLimit.truncated"] = bool(truncated)
             obs = self.reset()
-        return obs, rewards.astype(np.float32), done, infos
+            return obs, rewards.astype(np.float32), np.ones(n_envs, dtype=bool), infos
+        return obs, rewards.astype(np.float32), np.zeros(n_envs, dtype=bool), infos
 
     def close(self) -> None:
         for env in self.envs:

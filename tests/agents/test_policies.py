@@ -139,3 +139,58 @@ def test_action_clipping_and_errors(setup):
         RandomPolicy(game, 1.0, 1.0)
     with pytest.raises(ValueError, match="k must be an int"):
         MajorityPolicy(game).control(np.array([0, 1]), X0[:2])
+
+
+def _values_by_rows(pol, k, X, types):
+    """V_{j,k}^θ(x) = ½xᵀΓx + βᵀx + δ row by row from the stored coefficients, with the operands' magnitude."""
+    V = np.empty((X.shape[0], pol.game.l))
+    scale = np.empty_like(V)
+    for i, (x, t) in enumerate(zip(X, types, strict=True)):
+        kk = int(np.broadcast_to(k, (X.shape[0],))[i])
+        for j in range(pol.game.l):
+            q = 0.5 * x @ pol.Gamma[t, kk, j] @ x
+            b = pol.beta[t, kk, j] @ x
+            d = pol.delta[t, kk, j]
+            V[i, j] = q + b + d
+            scale[i, j] = abs(q) + abs(b) + abs(d)
+    return V, scale
+
+
+@pytest.mark.parametrize("kind", ["no_social", "mfg"])
+def test_one_type_values_fast_path_equals_gathered_coefficients(setup, kind):
+    """The one-type, one-step path of TrackingPolicy.values (feature matrix per k) against the per-row gathered
+    einsum (a per-row k array takes it) and a row-by-row evaluation, to 1e-12 of the operands; a row's value does
+    not depend on the batch it is evaluated in (the shared routes evaluate E N and N rows)."""
+    game, X0, eq = setup
+    pol = NoSocialPolicy(game) if kind == "no_social" else MFGPolicy(eq)
+    rng = np.random.default_rng(5)
+    X = np.concatenate([X0, 30.0 * rng.normal(size=(40, game.n)), np.zeros((1, game.n))])
+    N = X.shape[0]
+    for k in (0, 1, game.steps // 2, game.steps):
+        fast = pol.values(k, X)
+        gathered = pol.values(np.full(N, k), X)  # the general path
+        ref, scale = _values_by_rows(pol, k, X, np.zeros(N, dtype=int))
+        assert fast.shape == (N, game.l)
+        assert np.all(np.abs(fast - gathered) <= 1e-12 * scale)
+        assert np.all(np.abs(fast - ref) <= 1e-12 * scale)
+        for n in (1, 2, 7, N // 2):
+            np.testing.assert_array_equal(pol.values(k, X[:n]), fast[:n])
+            np.testing.assert_array_equal(pol.values(k, X[n:2 * n]), fast[n:2 * n])
+    with pytest.raises(ValueError, match="k must be in"):
+        pol.values(game.steps + 1, X)
+
+
+def test_values_of_a_two_type_policy_take_the_gathered_path():
+    """A nonuniform (two-type) equilibrium's values at one step, against the row-by-row evaluation."""
+    from equilibrium.presets_nonuniform import nonuniform_preset
+
+    p = nonuniform_preset("scalar_preferences")
+    game = p.game(steps=10)
+    X0 = p.population().sample(12, np.random.default_rng(2))
+    types = np.arange(12) % 2
+    eq = game.fixed_points(Empirical(X0), agent_types=types)[0]
+    pol = MFGPolicy(eq, agent_types=types)
+    assert pol.Gamma.shape[0] == 2
+    for k in (0, 4):
+        ref, scale = _values_by_rows(pol, k, X0, types)
+        assert np.all(np.abs(pol.values(k, X0) - ref) <= 1e-12 * scale)

@@ -176,3 +176,54 @@ def test_ppo_trains_on_the_native_route():
     while not isinstance(inner, DeviationSB3VecEnv):
         inner = inner.venv  # VecNormalize → VecMonitor → the adapter (AttributeError if absent)
     assert dev.timesteps >= 256
+
+
+def test_array_vec_monitor_equals_vec_monitor(tmp_path):
+    """ArrayVecMonitor against SB3's VecMonitor on the same episodes: sub-envs ending at different steps (CartPole
+    under DummyVecEnv), info_keywords and the monitor file; and it is a VecMonitor for SB3's checks."""
+    import csv
+
+    import gymnasium as gym
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecMonitor, is_vecenv_wrapped
+
+    from agents.vector import ArrayVecMonitor
+
+    class Tagged(gym.Wrapper):
+        def step(self, action):
+            obs, r, term, trunc, info = self.env.step(action)
+            return obs, r, term, trunc, {**info, "tag": float(obs[0])}
+
+    def venv():
+        return DummyVecEnv([lambda: Tagged(gym.make("CartPole-v1")) for _ in range(5)])
+
+    a = ArrayVecMonitor(venv(), filename=str(tmp_path / "a"), info_keywords=("tag",))
+    b = VecMonitor(venv(), filename=str(tmp_path / "b"), info_keywords=("tag",))
+    assert is_vecenv_wrapped(a, VecMonitor)
+    a.seed(4)
+    b.seed(4)
+    np.testing.assert_array_equal(a.reset(), b.reset())
+    rng = np.random.default_rng(0)
+    partial = 0
+    for _ in range(120):
+        act = rng.integers(0, 2, size=5)
+        oa, ra, da, ia = a.step(act)
+        ob, rb, db, ib = b.step(act)
+        np.testing.assert_array_equal(oa, ob)
+        np.testing.assert_array_equal(ra, rb)
+        np.testing.assert_array_equal(da, db)
+        partial += bool(da.any() and not da.all())
+        for x, y in zip(ia, ib, strict=True):
+            assert set(x) == set(y)
+            if "episode" in y:
+                ex, ey = x.pop("episode"), y.pop("episode")
+                assert (ex["r"], ex["l"], ex["tag"]) == (ey["r"], ey["l"], ey["tag"])
+                assert type(ex["r"]) is type(ey["r"]) and abs(ex["t"] - ey["t"]) < 1.0
+            np.testing.assert_equal(x, y)
+        np.testing.assert_array_equal(a.episode_returns, b.episode_returns)
+        np.testing.assert_array_equal(a.episode_lengths, b.episode_lengths)
+    assert partial >= 3 and a.episode_count == b.episode_count >= 5
+    a.close()
+    b.close()
+    rows = [[{k: v for k, v in r.items() if k != "t"} for r in csv.DictReader(open(p).readlines()[1:])]
+            for p in (tmp_path / "a.monitor.csv", tmp_path / "b.monitor.csv")]
+    assert rows[0] == rows[1] and len(rows[0]) == a.episode_count
