@@ -120,14 +120,16 @@ class _Lockstep(VecEnv):
 
 
 class ArrayVecMonitor(VecMonitor):
-    """SB3's ``VecMonitor`` with its per-step bookkeeping as array operations (used by
+    """SB3's ``VecMonitor`` with its bookkeeping as array operations (used by
     :func:`agents.shared.make_shared_vec_env` on both of its routes).
 
-    ``VecMonitor.step_wait`` tests ``dones[i]`` for every sub-env in a Python loop at every step; here the returns
-    and lengths are accumulated as arrays (as VecMonitor does) and only the sub-envs whose episode ended are
-    visited, with VecMonitor's own code for them: the same ``episode`` infos ``{"r", "l", "t"}`` and
-    ``info_keywords``, episode counts, resets and ``results_writer`` rows, in the same order. A subclass, so SB3's
-    ``is_vecenv_wrapped(env, VecMonitor)`` and ``evaluate_policy``'s monitor check see it.
+    ``VecMonitor.step_wait`` visits every sub-env in a Python loop at every step; here the returns and lengths
+    are accumulated as arrays (as VecMonitor does), and only the sub-envs whose episode ended get VecMonitor's
+    ``episode`` info ``{"r", "l", "t"}`` (plus ``info_keywords``; ``r`` and ``l`` the same numpy scalars), its
+    episode count, the zeroed counters and the ``results_writer`` rows in the same order. The one difference:
+    ``t`` (seconds since construction) is read once per step for all the episodes that end at that step, not
+    once per episode. A subclass, so SB3's ``is_vecenv_wrapped(env, VecMonitor)`` (``evaluate_policy``'s
+    monitor check) sees it.
     """
 
     def step_wait(self):
@@ -137,20 +139,20 @@ class ArrayVecMonitor(VecMonitor):
         new_infos = list(infos)
         if not dones.any():
             return obs, rewards, dones, new_infos
-        for i in np.flatnonzero(dones).tolist():  # loop over the ended episodes only (VecMonitor's body)
-            info = infos[i].copy()
-            episode_return = self.episode_returns[i]
-            episode_length = self.episode_lengths[i]
-            episode_info = {"r": episode_return, "l": episode_length, "t": round(time.time() - self.t_start, 6)}
+        ended = np.flatnonzero(dones)
+        t = round(time.time() - self.t_start, 6)
+        for i, r, n in zip(ended.tolist(), self.episode_returns[ended], self.episode_lengths[ended], strict=True):
+            info = infos[i].copy()  # loop over the ended episodes only
+            episode_info = {"r": r, "l": n, "t": t}
             for key in self.info_keywords:
                 episode_info[key] = info[key]
             info["episode"] = episode_info
-            self.episode_count += 1
-            self.episode_returns[i] = 0
-            self.episode_lengths[i] = 0
             if self.results_writer:
                 self.results_writer.write_row(episode_info)
             new_infos[i] = info
+        self.episode_count += ended.size
+        self.episode_returns[ended] = 0
+        self.episode_lengths[ended] = 0
         return obs, rewards, dones, new_infos
 
 
@@ -440,6 +442,9 @@ class SharedSB3VecEnv(_Lockstep):
         self.n_copies = E
         self._scaled = bounds[0] is not None or self._action_maps[0] is not None
         self._bound = bounds[0]
+        # b tiled to the (E N, m) controls: an elementwise product over whole arrays, not a broadcast of (m,) rows
+        self._bound_rows = None if self._bound is None else \
+            np.ascontiguousarray(np.broadcast_to(self._bound, (N * E, base.game.m)), dtype=np.float64)
         self._values = values[0]
         self._target = base
         m = base.game.m
@@ -500,7 +505,7 @@ class SharedSB3VecEnv(_Lockstep):
     def _build_obs(self, X: np.ndarray, k: int, mean: np.ndarray) -> np.ndarray:
         """The env's observation builder on all E N rows (x̄ repeated per copy only if the mode shows it)."""
         if self._obs_mean:
-            mean = np.repeat(mean, self.n_agents, axis=0)
+            mean = mean.repeat(self.n_agents, axis=0)
         return self._obs.build(X, k, mean)
 
     def _env_clips(self, bound: np.ndarray) -> bool:
@@ -528,11 +533,11 @@ class SharedSB3VecEnv(_Lockstep):
         elif self._scaled:  # ScaledActions: u = b · clip(a, −1, 1) (U is finite: min/max is np.clip)
             np.minimum(U, 1.0, out=U)
             np.maximum(U, -1.0, out=U)
-            U *= self._bound
+            U *= self._bound_rows
         if base.clip_actions and self._env_clips(base.action_bound):  # the env's own clip to its bound
             np.minimum(U, base.action_bound, out=U)
             np.maximum(U, -base.action_bound, out=U)
-        social, control = core.stage_cost(X, U, np.repeat(self._mean, self.n_agents, axis=0))
+        social, control = core.stage_cost(X, U, self._mean.repeat(self.n_agents, axis=0))
         X = core.transition(X, U)
         self._k = k = self._k + 1
         terminated = k >= core.steps
@@ -550,14 +555,10 @@ class SharedSB3VecEnv(_Lockstep):
             self._phi = phi
         self.last_step = {"social": social, "control": control, "terminal": terminal}
         truncated = (not terminated) and k >= self._end
-        infos = [{} for _ in range(n_envs)]
         if terminated or truncated:  # the copies end together (same K); SB3: reset at once
-            for i, d in enumerate(infos):
-                d["terminal_observation"] = obs[i]
-                d["TimeLimit.truncated"] = bool(truncated)
-            obs = self.reset()
-            return obs, rewards.astype(np.float32), np.ones(n_envs, dtype=bool), infos
-        return obs, rewards.astype(np.float32), np.zeros(n_envs, dtype=bool), infos
+            infos = [{"terminal_observation": o, "TimeLimit.truncated": truncated} for o in obs]
+            return self.reset(), rewards.astype(np.float32), np.ones(n_envs, dtype=bool), infos
+        return obs, rewards.astype(np.float32), np.zeros(n_envs, dtype=bool), [{} for _ in range(n_envs)]
 
     def close(self) -> None:
         for env in self.envs:
