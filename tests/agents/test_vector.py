@@ -68,8 +68,12 @@ def test_native_route_reward_scale_after_the_monitor():
 
 @pytest.mark.parametrize("task", [SharedTask(n_agents=4, steps=8),
                                   SharedTask(n_agents=3, steps=6, shaping="mfg", observation="mean"),
-                                  SharedTask(n_agents=3, steps=5, shaping=None, action_scale=None)])
+                                  SharedTask(n_agents=3, steps=5, shaping=None, action_scale=None),
+                                  SharedTask(n_agents=1, steps=4),
+                                  SharedTask(n_agents=100, steps=6, observation="mean")])
 def test_native_shared_route_equals_supersuit(task):
+    """Bit for bit, also where the copies' means and the potentials are reductions over 100 rows (N = 100)
+    and where a copy has one row (N = 1: the native adapter evaluates E rows where SuperSuit evaluates one)."""
     native = make_shared_vec_env(task, 2, seed=3, normalize=False)
     ss = make_shared_vec_env(task, 2, seed=3, normalize=False, vectorization="supersuit")
     assert native.num_envs == ss.num_envs == 2 * task.n_agents
