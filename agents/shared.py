@@ -322,7 +322,8 @@ class SharedTask:
 
 def make_shared_vec_env(task: SharedTask, n_envs: int = 1, seed: int | None = None, normalize: bool = True,
                         gamma: float = 1.0, vectorization: str = "native"):
-    """``n_envs`` copies × N agents as N · n_envs SB3 sub-envs, with VecMonitor and VecNormalize.
+    """``n_envs`` copies × N agents as N · n_envs SB3 sub-envs, with VecMonitor (:class:`agents.vector.ArrayVecMonitor`,
+    SB3's VecMonitor without its per-sub-env loop) and VecNormalize.
 
     ``vectorization="native"`` (default): :class:`agents.vector.SharedSB3VecEnv`, one array step of each
     copy's vectorized core per call, no per-agent dicts (a task whose env has other wrappers than

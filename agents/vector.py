@@ -25,6 +25,9 @@ Two adapters, both one array step per call (no per-episode env objects, no per-a
   :data:`ARRAY_FORM_KEYS`: ``ScaledActions`` and ``SharedShaping`` do); a task with any other wrapper raises
   :class:`NotVectorizedError`, and ``make_shared_vec_env`` then takes the SuperSuit route.
 
+:class:`ArrayVecMonitor` is SB3's ``VecMonitor`` without its per-sub-env Python loop at every step (the same
+``episode`` infos), the monitor of both routes of :func:`agents.shared.make_shared_vec_env`.
+
 Normalization used by the project's learners: SB3's ``VecNormalize`` (observations, and rewards with
 ``norm_reward``) on top of either adapter, its statistics frozen and saved with the model; the deviation env
 also has ``reward_scale`` (rewards −c × cost, infos unscaled).
