@@ -354,13 +354,16 @@ class TrackingPolicy(Policy):
         return self.game.check_agent_types(self.agent_types if agent_types is None else agent_types, N)
 
     def values(self, k, X: np.ndarray, *, agent_types=None) -> np.ndarray:
-        """(N, l) cost-to-go V_{j,k}^{θ_i}(x_i) = ½xᵀΓ_{j,k}^θx + β_{j,k}^θᵀx + δ_{j,k}^θ (per-row k allowed).
+        """(N, l) cost-to-go V_{j,k}^{θ_i}(x_i) = ½xᵀΓ_{j,k}^θx + β_{j,k}^θᵀx + δ_{j,k}^θ (per-row k allowed;
+        Lemma 1 (``lemma: tracking``)).
 
         One type and one step k for the whole batch (the shaping potentials' case, every step of every
-        shared-learner env) take :meth:`_values_one_type`: the same quadratic forms as one (l, n² + n) matrix
+        shared-learner env) take :meth:`_values_one_type`: the same quadratic forms as one (n² + n, l) matrix
         of step k applied to the rows' features (x xᵀ, x); otherwise the coefficients are gathered per row.
         """
         X = np.asarray(X, dtype=float)
+        if X.ndim != 2 or X.shape[1] != self.game.n:
+            raise ValueError(f"X must have shape (N, {self.game.n}), got {X.shape}")
         a = self.types(X.shape[0], agent_types=agent_types)
         k = _steps(k, X.shape[0], self.game.steps)
         if isinstance(k, int) and self.Gamma.shape[0] == 1:
@@ -377,7 +380,7 @@ class TrackingPolicy(Policy):
         axes, and the sum over f is a plain sequential reduction: no BLAS call, so a row's value does not depend
         on how many rows are evaluated with it (the native and SuperSuit shared routes evaluate E N and N rows).
         """
-        if self._value_form is None:
+        if getattr(self, "_value_form", None) is None:  # built once (also for policies unpickled from before it)
             G, b, d = self.Gamma[0], self.beta[0], self.delta[0]  # (K+1, l, n, n), (K+1, l, n), (K+1, l)
             K1, l, n = b.shape
             W = np.concatenate([0.5 * np.reshape(G, (K1, l, n * n)), b], axis=2)  # (K+1, l, n² + n)

@@ -178,6 +178,8 @@ def test_one_type_values_fast_path_equals_gathered_coefficients(setup, kind):
             np.testing.assert_array_equal(pol.values(k, X[n:2 * n]), fast[n:2 * n])
     with pytest.raises(ValueError, match="k must be in"):
         pol.values(game.steps + 1, X)
+    with pytest.raises(ValueError, match=r"X must have shape \(N, 2\)"):
+        pol.values(0, np.zeros((3, game.n + 1)))
 
 
 def test_values_of_a_two_type_policy_take_the_gathered_path():
