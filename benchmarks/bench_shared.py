@@ -16,9 +16,9 @@ included) lasting at least ``--window`` seconds, so both contenders are timed ov
 length; the two alternate, after one untimed warm-up episode each, and the best of ``--repeats`` windows is
 reported. Aim: ≥ 20× at N = 100. Nothing is asserted. About 25 s with the defaults.
 
-Measured on the project's 2-core machine while an RL training ran on the other core (three runs, load average
-1.5–1.8): native / SuperSuit = 8.5–8.7× at N = 10, 22.0–23.1× at N = 100 (3.0–3.4e6 vs 1.4–1.5e5 agent-steps/s),
-37–39× at N = 1000 (6.0–6.7e6 vs 1.6–1.7e5).
+Measured on the project's 2-core machine while other jobs ran (six runs, load average 1.5–3.6; the rates move
+with the load, the ratios hardly): native / SuperSuit = 7.8–8.7× at N = 10, 22.0–23.3× at N = 100 (2.2–3.4e6 vs
+0.95–1.5e5 agent-steps/s), 36–39× at N = 1000 (4.3–6.7e6 vs 1.2–1.7e5).
 
     python benchmarks/bench_shared.py [--copies 2] [--repeats 5] [--window 0.5] [--sizes 10 100 1000]
 
