@@ -39,7 +39,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from envs.collective_choice.observations import field_slices
-from equilibrium import Equilibrium, Game, NonuniformGame
+from equilibrium import Equilibrium, Game, NonuniformEquilibrium, NonuniformGame
 
 __all__ = [
     "MFGPolicy",
@@ -470,10 +470,14 @@ class MFGPolicy(TrackingPolicy):
         return self.game.check_agent_types(agent_types, N)
 
 
-def no_social_game(game: Game) -> Game:
-    """The same game with q = 0 (A, B, targets, r, M, T, steps unchanged)."""
-    if not isinstance(game, Game):  # an input check, not a branch: the q = 0 benchmark of sections 2–4 only
-        raise TypeError(f"game must be an equilibrium.Game, got {type(game).__name__}")
+def no_social_game(game: Game | NonuniformGame) -> Game | NonuniformGame:
+    """The same game with q = 0 (dynamics, targets, r, terminal weights, T, steps unchanged; a
+    :class:`~equilibrium.NonuniformGame` keeps its types, each with its own A_θ, B_θ and M_θj)."""
+    if isinstance(game, NonuniformGame):
+        return NonuniformGame(game.types, game.targets, q=0.0, r=game.r, T=game.T, steps=game.steps,
+                              check_controllable=False)
+    if not isinstance(game, Game):
+        raise TypeError(f"game must be an equilibrium.Game or NonuniformGame, got {type(game).__name__}")
     return Game(game.A, game.B, game.targets, q=0.0, r=game.r, M=game.M, T=game.T, steps=game.steps,
                 check_controllable=False)
 
@@ -481,18 +485,23 @@ def no_social_game(game: Game) -> Game:
 class NoSocialPolicy(TrackingPolicy):
     """Best response when there is no social effect (q = 0): LQR to the cheapest target.
 
-    With q = 0 the agent's cost is Σ_k dt r/2|u_k|² + M/2 min_j |x_K − p_j|²; for each target it
-    is the LQR of ``aux_riccati`` (the Riccati recursion with q = 0, P_k), with value
-    ½xᵀP_0x + β_0^jᵀx + δ_0^j independent of the others. The agent picks at k = 0 the target of
-    least value (ties → lowest index) and applies u_k = −K⁰_k x_k − k⁰_k^j. It ignores x̄
-    entirely; it is the policy of :func:`no_social_game`.
+    With q = 0 the agent's cost is Σ_k dt r/2|u_k|² + M_θj/2 |x_K − p_j|² for the chosen target j; for
+    each type θ and target it is the LQR of the Riccati recursion with q = 0 (Γ_{j,K}^θ = M_θj I; one
+    recursion per type and distinct M_θj, the machinery of :meth:`~equilibrium.NonuniformGame.track`
+    on any path, since q = 0 makes the tracked path irrelevant), with value
+    ½xᵀΓ_{j,0}^θx + β_{j,0}^θᵀx + δ_{j,0}^θ independent of the others. The agent picks at k = 0 the
+    target of least value (ties → lowest index) and applies u_k = −K_{j,k}^θ x_k − f_{j,k}^θ. It
+    ignores x̄ entirely; it is the policy of :func:`no_social_game`. A uniform game is the one-type
+    case; in a nonuniform game the rows' types come from ``agent_types`` (here or per call) or the
+    observations' type one-hot.
     """
 
-    def __init__(self, game: Game, **kw):
+    def __init__(self, game: Game | NonuniformGame, **kw):
         g0 = no_social_game(game)
         path = np.zeros((game.steps + 1, game.n))  # q = 0: the tracked path does not matter
-        eq0 = Equilibrium(game=g0, population=None, split=np.full(game.l, 1.0 / game.l), mean_path=path,
-                          xbar0=path[0], residual=0.0)
+        cls = NonuniformEquilibrium if isinstance(g0, NonuniformGame) else Equilibrium
+        eq0 = cls(game=g0, population=None, split=np.full(game.l, 1.0 / game.l), mean_path=path,
+                  xbar0=path[0], residual=0.0)
         super().__init__(game, eq0.typed_tracking, **kw)
         self.no_social = g0
 

@@ -20,7 +20,10 @@ numpy population policy U = f(k, X, xbar) that :mod:`equilibrium.oracle.policy` 
   a valid base for a single deviator and for the whole population at once.
 * :class:`PolicyOthers` — ``rollout(X0)`` for the ``others=`` argument of the deviation env.
 
-Everything here is row-wise: row i's control depends on (k, x_i, x̄_k) and its type only.
+Everything here is row-wise: row i's control depends on (k, x_i, x̄_k) and its type only. A
+population policy of a nonuniform game is bound to the (N,) types of its rows (``agent_types``);
+``with_types(agent_types)`` returns the same law for other rows (another population, one deviator,
+the E N rows of a vector env), sharing the models: :func:`with_types` applies it.
 """
 
 from __future__ import annotations
@@ -35,7 +38,22 @@ from . import _sb3
 from .policies import ObservationLayout, Policy, TrackingPolicy
 
 __all__ = ["ClosedLoopTracking", "PolicyOthers", "SB3PopulationPolicy", "exploitability_callback", "observations",
-           "policy_of"]
+           "policy_of", "with_types"]
+
+
+def with_types(f: Callable, agent_types) -> Callable:
+    """The population policy ``f`` bound to rows of types ``agent_types`` (N,): ``f.with_types(agent_types)``
+    (None: ``f`` itself). A callable without ``with_types`` cannot be re-typed: TypeError."""
+    if agent_types is None:
+        return f
+    own = getattr(f, "agent_types", None)
+    if own is not None and np.array_equal(own, agent_types):  # already bound to them
+        return f
+    bind = getattr(f, "with_types", None)
+    if not callable(bind):
+        raise TypeError(f"the population policy {type(f).__name__} has no with_types(agent_types): it cannot be "
+                        "evaluated for rows of given types (nonuniform games)")
+    return bind(np.asarray(agent_types))
 
 
 def observations(layout: ObservationLayout, k: int, X: np.ndarray, xbar: np.ndarray, agent_types=None,
@@ -57,7 +75,9 @@ class SB3PopulationPolicy:
         layout: the observation layout of the env the model was trained on.
         action_scale: b, scalar or (m,).
         agent_types: (N,) types written into the one-hot (nonuniform games), or None.
-        base: optional population policy f_base(k, X, xbar) (physical units) the model corrects.
+        base: optional population policy f_base(k, X, xbar) (physical units) the model corrects; with
+            ``agent_types`` it is bound to them (:func:`with_types`: a base without ``with_types`` is
+            taken to be typed already).
         residual_scale: ρ, scalar or (m,) (with ``base``).
     """
 
@@ -69,7 +89,14 @@ class SB3PopulationPolicy:
         if np.any(self.bound <= 0) or np.any(self.rho <= 0):
             raise ValueError(f"action_scale and residual_scale must be > 0, got {action_scale!r}, {residual_scale!r}")
         self.agent_types = None if agent_types is None else np.asarray(agent_types, dtype=np.int64)
+        if base is not None and self.agent_types is not None and callable(getattr(base, "with_types", None)):
+            base = with_types(base, self.agent_types)
         self.base = base
+
+    def with_types(self, agent_types) -> SB3PopulationPolicy:
+        """The same model (and base) for rows of types ``agent_types`` (N,)."""
+        return SB3PopulationPolicy(self.model, self.vecnorm, self.layout, self.bound, agent_types=agent_types,
+                                   base=self.base, residual_scale=self.rho)
 
     def action(self, k: int, X: np.ndarray, xbar: np.ndarray) -> np.ndarray:
         """(N, m) the model's deterministic action a ∈ [−1, 1]^m of every row."""
@@ -108,6 +135,10 @@ class ClosedLoopTracking:
             raise TypeError(f"policy must be a TrackingPolicy, got {type(policy).__name__}")
         self.policy = policy
         self.agent_types = agent_types
+
+    def with_types(self, agent_types) -> ClosedLoopTracking:
+        """The same law for rows of types ``agent_types`` (N,) (shares the tracking policy)."""
+        return ClosedLoopTracking(self.policy, agent_types=agent_types)
 
     def __call__(self, k: int, X: np.ndarray, xbar: np.ndarray) -> np.ndarray:
         p = self.policy

@@ -26,6 +26,7 @@ the same finite population (all fixed points of F for Empirical(X0), paper secti
 
 from __future__ import annotations
 
+import functools
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -105,7 +106,9 @@ class ResidualActions(ScaledActions):
 
     ``base``: a row-wise f(k, X, xbar) (physical units) evaluated on the env's current states, e.g.
     :class:`~agents.population.ClosedLoopTracking` of the MFG policy; a = 0 reproduces it, so the
-    learner starts from that structure and learns a correction of at most ρ (in units of b).
+    learner starts from that structure and learns a correction of at most ρ (in units of b). The base
+    is evaluated with the rows' types (:func:`~agents.population.with_types`: the env's current
+    ``agent_types``, redrawn at every reset in a nonuniform task).
     """
 
     def __init__(self, env, base, scale=None, residual_scale=0.1):
@@ -115,15 +118,18 @@ class ResidualActions(ScaledActions):
         if not self.rho > 0:
             raise ValueError(f"residual_scale must be > 0, got {residual_scale!r}")
 
-    def controls(self, k: int, X: np.ndarray, A: np.ndarray) -> np.ndarray:
-        """(N, m) physical controls of one population: states X (N, n), learner actions A (N, m)."""
-        B = np.asarray(self.base(k, X, X.mean(axis=0)), dtype=np.float64)
+    def controls(self, k: int, X: np.ndarray, A: np.ndarray, *, agent_types=None) -> np.ndarray:
+        """(N, m) physical controls of one population: states X (N, n), learner actions A (N, m), the
+        rows' types ``agent_types`` (N,) (None: the base's own)."""
+        from .population import with_types
+
+        B = np.asarray(with_types(self.base, agent_types)(k, X, X.mean(axis=0)), dtype=np.float64)
         b = self.bound
         return b * np.clip(B / b + self.rho * np.clip(np.asarray(A, dtype=np.float64), -1.0, 1.0), -1.0, 1.0)
 
     @property
     def array_form(self) -> dict:
-        """For an array-level adapter: the map (k, X, A) ↦ U of :meth:`controls`."""
+        """For an array-level adapter: the map (k, X, A, *, agent_types) ↦ U of :meth:`controls`."""
         return {"actions": self.controls}
 
     def step(self, actions):
@@ -134,16 +140,17 @@ class ResidualActions(ScaledActions):
         X = np.asarray(base.states, dtype=np.float64)
         A = np.zeros((X.shape[0], base.game.m))
         A[rows] = np.stack([np.asarray(actions[a], dtype=np.float64) for a in names]) if names else 0.0
-        U = self.controls(base.core.k, X, A)
+        U = self.controls(base.core.k, X, A, agent_types=base.agent_types)
         return self.env.step({a: U[i] for a, i in zip(names, rows, strict=True)})
 
 
 class SharedShaping(BaseParallelWrapper):
     """Potential-based reward shaping for every agent: r_{i,k} + Φ_{k+1}(x_{i,k+1}) − Φ_k(x_{i,k}).
 
-    Φ_k(x) = −min_j V_k^j(x) with the value functions of a :class:`~agents.policies.TrackingPolicy`
+    Φ_k(x) = −min_j V_k^{θ j}(x) with the value functions of a :class:`~agents.policies.TrackingPolicy`
     (``NoSocialPolicy``: the q = 0 LQR cost-to-go, no knowledge of any equilibrium; ``MFGPolicy``:
-    the equilibrium's tracking cost-to-go), Φ_K ≡ 0. Each agent's shaped return is its true return
+    the equilibrium's tracking cost-to-go) for the agent's type θ (the env's current ``agent_types``),
+    Φ_K ≡ 0. Each agent's shaped return is its true return
     plus −Φ_0(x_{i,0}), which no policy can change, and Φ depends on the agent's own state only, so
     the Nash equilibria of the game are preserved (Devlin & Kudenko 2011); only the learning signal
     becomes dense (credit at the step that earns it instead of at the terminal cost).
@@ -163,7 +170,7 @@ class SharedShaping(BaseParallelWrapper):
         from .forms import value_potential
 
         base = self.env.unwrapped
-        return value_potential(self._values, base.core.k, base.states)
+        return value_potential(self._values, base.core.k, base.states, agent_types=base.agent_types)
 
     def reset(self, seed=None, options=None):
         out = self.env.reset(seed=seed, options=options)
@@ -232,7 +239,8 @@ class SharedTask:
         n_agents: N.
         preset: a preset name of :mod:`equilibrium.presets`, or of :mod:`equilibrium.presets_nonuniform`
             (section 5: the agents' types are redrawn at every reset with the game's weights and the
-            observation ends with the type one-hot; shaping must then be None).
+            observation ends with the type one-hot; the shaping potentials and residual base laws are
+            those of each agent's type).
         observation: "local" (x_i, τ) or "mean" (x_i, τ, x̄_k).
         steps: optional override of the preset's number of steps K.
         action_scale: physical size b of the learner's action a ∈ [−1, 1]^m (u = b a); None: the
@@ -243,8 +251,8 @@ class SharedTask:
             with the q = 0 LQR cost-to-go or the equilibrium's (lowest social cost, of the population).
         residual: None, "mfg" or "no_social": the learner outputs a correction around a base law with
             the target re-chosen by cost-to-go (:class:`ResidualActions` with
-            :class:`~agents.population.ClosedLoopTracking`; uniform presets). "mfg": the MFG law of P0's
-            lowest-cost equilibrium — a learner that starts from the mean-field structure (it knows
+            :class:`~agents.population.ClosedLoopTracking`, evaluated with each agent's type). "mfg": the
+            MFG law of P0's lowest-cost equilibrium — a learner that starts from the mean-field structure (it knows
             that equilibrium); "no_social": the q = 0 LQR towards the nearest target (it knows the
             dynamics and the targets, not the social term nor any equilibrium).
         residual_scale: ρ of the residual form (the largest correction, in units of ``action_scale``).
@@ -274,13 +282,7 @@ class SharedTask:
         if not (isinstance(self.residual_scale, int | float) and not isinstance(self.residual_scale, bool)
                 and np.isfinite(self.residual_scale) and self.residual_scale > 0):
             raise ValueError(f"residual_scale must be a finite number > 0, got {self.residual_scale!r}")
-        # the residual's base law and the shaping potentials take no agent types: one-type games only
-        several_types = self.n_types > 1  # also checks the preset name
-        if self.residual is not None and several_types:
-            raise ValueError(f"residual={self.residual!r} supports uniform presets only")
-        if several_types and self.shaping is not None:
-            raise ValueError(f"shaping must be None for a nonuniform preset ({self.preset!r}): the shaping "
-                             f"potentials are uniform-game cost-to-go functions, got {self.shaping!r}")
+        self._preset()  # checks the preset name
 
     @property
     def n_types(self) -> int:
@@ -297,6 +299,10 @@ class SharedTask:
     def population(self):
         return self._preset().population()
 
+    def p0_equilibrium(self):
+        """P0's lowest-cost equilibrium (``fixed_points(population)[0]``; computed once per preset and K)."""
+        return _p0_equilibrium(self.preset, self.steps)
+
     def residual_base(self):
         """The base population policy of the residual form (None without residual)."""
         if self.residual is None:
@@ -307,7 +313,7 @@ class SharedTask:
         game = self.game()
         if self.residual == "no_social":
             return ClosedLoopTracking(NoSocialPolicy(game))
-        return ClosedLoopTracking(MFGPolicy(game.fixed_points(self.population())[0]))
+        return ClosedLoopTracking(MFGPolicy(self.p0_equilibrium()))
 
     def make_env(self, scaled: bool = True, **kw):
         """The ParallelEnv (float32 observations); for training (``scaled``): actions in [−1, 1] and
@@ -330,8 +336,15 @@ class SharedTask:
         if self.shaping == "no_social":
             env = SharedShaping(env, NoSocialPolicy(game))
         elif self.shaping == "mfg":
-            env = SharedShaping(env, MFGPolicy(game.fixed_points(self.population())[0]))
+            env = SharedShaping(env, MFGPolicy(self.p0_equilibrium()))
         return env
+
+
+@functools.lru_cache(maxsize=8)
+def _p0_equilibrium(preset: str, steps: int | None):
+    p = get_preset(preset)
+    game = p.game() if steps is None else p.game(steps=steps)
+    return game.fixed_points(p.population())[0]
 
 
 def make_shared_vec_env(task: SharedTask, n_envs: int = 1, seed: int | None = None, normalize: bool = True,
@@ -393,8 +406,11 @@ class SharedPolicy(Policy):
         a = np.clip(np.asarray(a, dtype=np.float64), -1.0, 1.0)
         if self.base is None:
             return self.bound * a
+        from .population import with_types
+
         k, X, _ = self.layout.decode(obs)
-        B = np.asarray(self.base(int(k[0]), X, X.mean(axis=0)), dtype=np.float64)
+        base = with_types(self.base, self.layout.decode_types(obs))  # the rows' types, from the one-hot
+        B = np.asarray(base(int(k[0]), X, X.mean(axis=0)), dtype=np.float64)
         return self.bound * np.clip(B / self.bound + self.rho * a, -1.0, 1.0)
 
     def control(self, k, X, *, agent_types=None) -> np.ndarray:
@@ -572,17 +588,18 @@ def evaluate_shared(learner: SharedLearner, n_episodes: int | None = None, seed:
     for e in range(E):
         X0 = pop.sample(N, rng)
         X, U, _ = rollout_env(policy, env, X0)
+        tk = {"agent_types": np.array(base.agent_types)} if game.n_types > 1 else {}  # this episode's types
         split[e] = np.bincount(game.terminal_distance2(X[-1]).argmin(axis=1), minlength=l) / N
         xbar = X.mean(axis=1)
-        eqs = game.fixed_points(Empirical(X0))
+        eqs = game.fixed_points(Empirical(X0), **tk)
         d = [np.linalg.norm(xbar - q.mean_path, axis=1) for q in eqs]
         best = int(np.argmin([np.sqrt(np.mean(di ** 2)) for di in d]))
         rms[e], mx[e] = np.sqrt(np.mean(d[best] ** 2)), d[best].max()
         mfg_split[e] = eqs[best].split
-        br = best_responses(game, trajectories=(X, U))
+        br = best_responses(game, trajectories=(X, U), **tk)
         eps_mean[e], eps_max[e] = br.eps.mean(), br.eps.max()
         cost[e] = br.equilibrium_cost.mean()
-        ref = best_responses(game, eqs[0], X0)
+        ref = best_responses(game, eqs[0], X0, **tk)
         mfg_eps[e], mfg_cost[e] = ref.eps.mean(), ref.equilibrium_cost.mean()
     m, lo, hi = mean_ci(eps_mean)
     return SharedResult(

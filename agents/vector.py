@@ -387,9 +387,10 @@ def _VecScaleReward(venv, scale: float):
 # ---------------------------------------------------------------------------- parameter sharing
 ARRAY_FORM_KEYS = ("bound", "actions", "values")
 """What a ParallelEnv wrapper may declare in its ``array_form`` for :class:`SharedSB3VecEnv`:
-``bound`` b (actions in [−1, 1], u = b · clip(a, −1, 1)), ``actions`` a map (k, X (N, n), a (N, m)) ↦ U (N, m)
-of one copy's learner actions to physical controls (instead of ``bound``), ``values`` a
-:class:`~agents.policies.LinearFeedbackPolicy` whose potential −min_j V_k^j shapes the rewards."""
+``bound`` b (actions in [−1, 1], u = b · clip(a, −1, 1)), ``actions`` a map (k, X (N, n), a (N, m), *,
+agent_types (N,)) ↦ U (N, m) of one copy's learner actions to physical controls (instead of ``bound``; the
+copy's agent types as drawn at its reset), ``values`` a :class:`~agents.policies.TrackingPolicy` whose
+potential −min_j V_k^{θ j} (each row's type θ) shapes the rewards."""
 
 
 class NotVectorizedError(TypeError):
@@ -503,7 +504,7 @@ class SharedSB3VecEnv(_Lockstep):
         return self._build_obs(self._X, 0, self._mean)
 
     def _potential(self) -> np.ndarray:
-        return value_potential(self._values, self._k, self._X)
+        return value_potential(self._values, self._k, self._X, agent_types=self._core.agent_types)
 
     def _build_obs(self, X: np.ndarray, k: int, mean: np.ndarray) -> np.ndarray:
         """The env's observation builder on all E N rows (x̄ repeated per copy only if the mode shows it)."""
@@ -529,9 +530,10 @@ class SharedSB3VecEnv(_Lockstep):
         if not np.isfinite(U).all():
             bad = np.flatnonzero(~np.isfinite(U).all(axis=1))
             raise ValueError(f"actions must be finite: sub-envs {bad[:10].tolist()} have NaN or inf actions")
-        if self._action_maps[0] is not None:  # a wrapper's own map, per copy (it may use the copy's mean)
+        if self._action_maps[0] is not None:  # a wrapper's own map, per copy (it may use the copy's mean, types)
             N, k = self.n_agents, self._k
-            U = np.concatenate([f(k, X[c * N:(c + 1) * N], U[c * N:(c + 1) * N])
+            U = np.concatenate([f(k, X[c * N:(c + 1) * N], U[c * N:(c + 1) * N],
+                                  agent_types=self.envs[c].agent_types)
                                 for c, f in enumerate(self._action_maps)])  # loop over copies
         elif self._scaled:  # ScaledActions: u = b · clip(a, −1, 1) (U is finite: min/max is np.clip)
             np.minimum(U, 1.0, out=U)

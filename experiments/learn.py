@@ -179,18 +179,15 @@ def _run_rl_fp(cfg, game, pop, N, seed, X0, types) -> dict:
     from agents.fictitious_play import rl_fictitious_play
     from equilibrium import expected_policy_exploitability
 
-    if types is not None:
-        raise ValueError("rl_fp supports uniform presets only")
-    # rl_fictitious_play draws its X0 with default_rng(x0_seed): the evaluation population
+    # on the evaluation population (X0 and, in a nonuniform game, its agents' types)
     res = rl_fictitious_play(N, preset=cfg.preset, iterations=cfg.rl_iterations, profile=cfg.profile,
-                             timesteps=cfg.timesteps, seed=seed, observation=cfg.observation,
-                             x0_seed=EVAL_SEED_OFFSET + seed, steps=cfg.steps)
-    if not np.array_equal(res.X0, X0):
-        raise RuntimeError("rl_fictitious_play drew a different X0 than the evaluation population")
+                             timesteps=cfg.timesteps, seed=seed, observation=cfg.observation, steps=cfg.steps,
+                             X0=X0, agent_types=types)
     obs_mean = cfg.observation == "mean"
-    ev = evaluate_population(game, res.policy, X0, observes_mean=obs_mean)
+    ev = evaluate_population(game, res.policy, X0, types, observes_mean=obs_mean)
     ex = expected_policy_exploitability(game, res.policy, pop, N, np.random.default_rng([seed, 1]),
-                                        samples=cfg.interim_draws, observes_mean=obs_mean)
+                                        samples=cfg.interim_draws, observes_mean=obs_mean,
+                                        policy_for=res.policy.with_types if types is not None else None)
     c = res.curve
     curve = {"iteration": c["iteration"].tolist(), "train_steps": c["train_steps"].tolist(),
              "mean_eps": c["mean_eps"].tolist(), "max_eps": c["max_eps"].tolist(),
@@ -205,9 +202,8 @@ def _run_shared(cfg, game, pop, N, seed, X0, types, algo: str, residual: str | N
     from agents.shared import SharedTask, train_shared
     from equilibrium import expected_policy_exploitability
 
-    # the no-social shaping potential is a law without types: for a one-type game only (types None)
-    task = SharedTask(N, preset=cfg.preset, observation=cfg.observation, steps=cfg.steps,
-                      shaping="no_social" if types is None else None, residual=residual)
+    # the default task: no-social potential shaping (each agent's type's q = 0 LQR cost-to-go)
+    task = SharedTask(N, preset=cfg.preset, observation=cfg.observation, steps=cfg.steps, residual=residual)
     prof = get_profile(cfg.profile)
     total = int(prof.shared_timesteps if cfg.timesteps is None else cfg.timesteps)
     every = cfg.eval_every or max(1, total // 10)

@@ -13,9 +13,9 @@ import pytest
 
 pytest.importorskip("supersuit")
 
-from agents.fictitious_play import PolicyResidual, rl_fictitious_play
-from agents.policies import NoSocialPolicy, rollout_env
-from agents.population import ClosedLoopTracking, PolicyOthers, policy_of
+from agents.fictitious_play import DeviatorTypeObservation, PolicyResidual, rl_fictitious_play
+from agents.policies import MFGPolicy, NoSocialPolicy, rollout_env
+from agents.population import ClosedLoopTracking, PolicyOthers, policy_of, with_types
 from agents.shared import SharedLearner, SharedTask, train_shared
 from equilibrium.oracle.policy import policy_best_responses, policy_rollout
 from equilibrium.presets import preset
@@ -26,6 +26,7 @@ from equilibrium.presets import preset
     (SharedTask(4, steps=12, observation="mean"), "sac"),
     (SharedTask(4, preset="paper_binary_preferences", steps=12, shaping=None, observation="mean"), "ppo"),
     (SharedTask(4, steps=12, residual="mfg"), "ppo"),
+    (SharedTask(4, preset="paper_binary_preferences", steps=12, residual="mfg"), "ppo"),
 ])
 def test_adapter_reproduces_the_env_rollout(task, algo, tmp_path):
     learner = train_shared(task, "test", seed=0, algo=algo, timesteps=300)
@@ -96,8 +97,13 @@ def test_nonuniform_adapter_needs_types():
     learner = train_shared(task, "test", seed=0, timesteps=128)
     with pytest.raises(ValueError, match="agent_types"):
         learner.population_policy()
-    with pytest.raises(ValueError, match="shaping"):
-        SharedTask(3, preset="paper_binary_preferences")
+    # a base law of a nonuniform game needs the rows' types; a plain callable cannot be re-typed
+    base = SharedTask(3, preset="paper_binary_preferences", steps=8, residual="no_social").residual_base()
+    X = np.zeros((3, 2))
+    with pytest.raises(ValueError, match="agent_types"):
+        base(0, X, X.mean(axis=0))
+    with pytest.raises(TypeError, match="with_types"):
+        with_types(lambda k, X, xbar: X, np.zeros(3, dtype=int))
     with pytest.raises(ValueError, match="algo"):
         train_shared(SharedTask(3, steps=8), "test", algo="dqn")
 
@@ -112,22 +118,113 @@ def test_closed_loop_tracking_equals_start_choice_law_on_path():
     np.testing.assert_allclose(X3, X_ref, atol=1e-12 * np.abs(X_ref).max())
 
 
-def test_policy_residual_zero_action_replays_the_population():
+@pytest.mark.parametrize("name", ["paper_binary", "paper_binary_preferences"])
+def test_policy_residual_zero_action_replays_the_population(name):
+    """The deviator's zero correction replays π̄⁰ with its own type: its cost is the env's own
+    ``equilibrium_cost`` (the deviator playing the others' policy); nonuniform: the type one-hot ends the
+    observation."""
     from envs.deviation import CollectiveChoiceDeviationEnv
 
-    p = preset("paper_binary")
+    p = preset(name)
     game = p.game(steps=15)
     X0 = p.population().sample(5, np.random.default_rng(2))
-    base = ClosedLoopTracking(NoSocialPolicy(game))
+    types = np.array([0, 1, 1, 0, 1]) if game.n_types > 1 else None
+    kw = {} if types is None else {"agent_types": types}
+    base = ClosedLoopTracking(NoSocialPolicy(game), **kw)
     env = PolicyResidual(CollectiveChoiceDeviationEnv(5, game=game, population=p.population(),
-                                                      initial_states="fixed", X0=X0, others=PolicyOthers(base, game)),
-                         base, 0.3)
-    env.reset(seed=0)
-    done, info = False, {}
-    while not done:
-        _, _, term, trunc, info = env.step(np.zeros(2, dtype=np.float32))
-        done = term or trunc
-    assert info["deviator_cost"] == pytest.approx(info["equilibrium_cost"], rel=1e-9)
+                                                      initial_states="fixed", X0=X0, others=PolicyOthers(base, game),
+                                                      **kw), base, 0.3)
+    if types is not None:
+        env = DeviatorTypeObservation(env)
+    seen = set()
+    for seed in range(10):
+        obs, _ = env.reset(seed=seed)
+        d = env.unwrapped.deviator
+        seen.add(int(env.unwrapped.deviator_type))
+        if types is not None:
+            np.testing.assert_array_equal(obs[-2:], np.eye(2)[types[d]])
+            assert env.observation_space.contains(obs)
+        done, info = False, {}
+        while not done:
+            _, _, term, trunc, info = env.step(np.zeros(2, dtype=np.float32))
+            done = term or trunc
+        assert info["deviator_cost"] == pytest.approx(info["equilibrium_cost"], rel=1e-9)
+    if types is not None:
+        assert seen == {0, 1}
+
+
+def test_nonuniform_no_social_policy_is_each_types_q0_lqr():
+    """Typed NoSocialPolicy = per type θ and target j, the q = 0 LQR of the uniform game (A_θ, B_θ, M_θj)
+    solved by least squares over the whole control sequence (no Riccati), at the cheapest target."""
+    from tests.agents.test_policies import open_loop_lqr
+
+    p = preset("paper_binary_preferences")
+    game = p.game(steps=8)
+    X0 = p.population().sample(6, np.random.default_rng(4))
+    types = np.array([0, 1, 0, 1, 0, 1])
+    _, U = NoSocialPolicy(game, agent_types=types).rollout(X0)
+    picked = []
+    for i, (x, th) in enumerate(zip(X0, types, strict=True)):
+        sols = [open_loop_lqr(game.type_game(int(th), M=float(game.M[th, j])), x, game.targets[j])
+                for j in range(game.l)]
+        j = int(np.argmin([c for _, c in sols]))
+        picked.append(j)
+        np.testing.assert_allclose(U[:, i], sols[j][0], rtol=0, atol=1e-9 * np.abs(sols[j][0]).max())
+        V = NoSocialPolicy(game).values(0, x[None], agent_types=[th])[0]
+        np.testing.assert_allclose(V, [c for _, c in sols], rtol=1e-10)
+    assert set(picked) == {0, 1}  # both targets are chosen on this draw (the comparison covers both)
+    # the uniform case is unchanged: the one-type game
+    g1 = preset("paper_binary").game(steps=8)
+    np.testing.assert_array_equal(NoSocialPolicy(g1).rollout(X0)[1],
+                                  NoSocialPolicy(g1, agent_types=np.zeros(6, dtype=int)).rollout(X0)[1])
+
+
+@pytest.mark.parametrize("law", ["mfg", "no_social"])
+def test_nonuniform_zero_residual_plays_the_typed_base_law(law):
+    """u = base law of each agent's type (the env's types, redrawn at the reset): the start-choice
+    MFGPolicy / NoSocialPolicy rollout with those types (an independent law: target fixed at k = 0)."""
+    task = SharedTask(6, preset="paper_binary_preferences", steps=12, residual=law)
+    env = task.make_env()
+    X0 = task.population().sample(6, np.random.default_rng(3))
+    env.reset(seed=1, options={"X0": X0})
+    base = env.unwrapped
+    types = np.array(base.agent_types)
+    assert 0 < types.sum() < 6  # both types present
+    Xs = [np.array(base.states)]
+    while env.agents:
+        env.step({a: np.zeros(2, dtype=np.float32) for a in env.agents})
+        Xs.append(np.array(base.states))
+    game = base.game
+    ref = (MFGPolicy(game.fixed_points(task.population())[0], agent_types=types) if law == "mfg"
+           else NoSocialPolicy(game, agent_types=types))
+    X_ref, _ = ref.rollout(X0)
+    np.testing.assert_allclose(np.stack(Xs), X_ref, rtol=0, atol=1e-9 * np.abs(X_ref).max())
+
+
+def test_nonuniform_shaping_telescopes():
+    """Typed no-social shaping: Σ_k shaped rewards = −J_i + min_j V_{θ_i j}(x_i0), V by least squares (per type)."""
+    from tests.agents.test_policies import open_loop_lqr
+
+    task = SharedTask(n_agents=4, preset="paper_binary_preferences", steps=10, shaping="no_social")
+    env = task.make_env()
+    env.reset(seed=5)
+    base = env.unwrapped
+    game, types = base.game, np.array(base.agent_types)
+    assert 0 < types.sum() < 4
+    X0 = np.array(base.states)
+    rng = np.random.default_rng(1)
+    total = np.zeros(4)
+    X, U = [X0], []
+    while env.agents:
+        acts = {a: rng.uniform(-0.3, 0.3, size=2) for a in env.agents}
+        U.append(np.stack([task.action_scale * acts[a] for a in base.possible_agents]))
+        _, rew, _, _, _ = env.step(acts)
+        total += np.array([rew[a] for a in base.possible_agents])
+        X.append(np.array(base.states))
+    J = game.cost(np.stack(X), np.stack(U), agent_types=types)
+    V0 = np.array([min(open_loop_lqr(game.type_game(int(th), M=float(game.M[th, j])), x, game.targets[j])[1]
+                       for j in range(game.l)) for x, th in zip(X0, types, strict=True)])
+    np.testing.assert_allclose(total, -J + V0, rtol=1e-9, atol=1e-8 * np.abs(J).max())
 
 
 def test_rl_fictitious_play_plumbing():
@@ -144,15 +241,43 @@ def test_rl_fictitious_play_plumbing():
     assert not m.exact and np.all(np.isfinite(m.curve["mean_eps_lower"]))
 
 
-def test_residual_task_native_route_equals_supersuit():
-    """ResidualActions declares its array form: the native N·E adapter plays the SuperSuit episodes."""
+def test_rl_fictitious_play_nonuniform_plumbing():
+    """Nonuniform preset: the population's types enter the others' rollout, the deviator's observation and
+    every policy; π̄⁰'s ε is that of the typed q = 0 LQR (start-choice NoSocialPolicy, an independent law)."""
+    types = np.array([0, 1, 1, 0])
+    r = rl_fictitious_play(4, preset="paper_binary_preferences", iterations=1, profile="test", timesteps=128,
+                           steps=10, agent_types=types)
+    np.testing.assert_array_equal(r.agent_types, types)
+    game = preset("paper_binary_preferences").game(steps=10)
+    c = r.curve
+    assert list(c["iteration"]) == [0, 1] and c["train_steps"][-1] > 0
+    lqr = policy_best_responses(game, policy_of(NoSocialPolicy(game, agent_types=types)), r.X0, agent_types=types)
+    assert c["mean_eps"][0] == pytest.approx(lqr.mean_eps, rel=1e-9)
+    again = policy_best_responses(game, r.policy, r.X0, agent_types=types)
+    assert again.mean_eps == pytest.approx(c["mean_eps"][-1], rel=1e-12)
+    # re-typing is idempotent and the policy applies to other populations
+    assert with_types(r.policy, types) is r.policy
+    other = np.array([1, 1, 1, 1])
+    f = r.policy.with_types(other)
+    assert policy_best_responses(game, f, r.X0, agent_types=other).mean_eps >= 0
+    with pytest.raises(ValueError, match="agent_types"):
+        rl_fictitious_play(4, iterations=1, profile="test", timesteps=64, steps=10, agent_types=types)
+
+
+@pytest.mark.parametrize("name", ["paper_binary", "paper_binary_preferences"])
+def test_residual_task_native_route_equals_supersuit(name):
+    """ResidualActions declares its array form: the native N·E adapter plays the SuperSuit episodes
+    (nonuniform: each copy's base law and shaping with that copy's types, redrawn at every reset)."""
     from agents.shared import make_shared_vec_env
     from agents.vector import SharedSB3VecEnv
     from tests.agents.test_vector import assert_same_route
 
-    task = SharedTask(n_agents=3, steps=6, residual="mfg")
+    task = SharedTask(n_agents=3, preset=name, steps=6, residual="mfg")
     native = make_shared_vec_env(task, 2, seed=3, normalize=False)
     assert isinstance(native.venv, SharedSB3VecEnv)
     ss = make_shared_vec_env(task, 2, seed=3, normalize=False, vectorization="supersuit")
     native.action_space.seed(0)
     assert_same_route(native, ss, 18, rtol=1e-9)
+    if name != "paper_binary":  # the copies' types differ (so a wrong copy's types would be caught)
+        t = [np.array(e.agent_types) for e in native.venv.envs]
+        assert not np.array_equal(t[0], t[1]) and 0 < np.concatenate(t).sum() < 6

@@ -119,7 +119,7 @@ def test_shared_adapter_action_map_protocol():
     from agents.shared import ScaledActions
 
     class AroundMean(ScaledActions):
-        def _map(self, k, X, a):
+        def _map(self, k, X, a, *, agent_types=None):
             return self.bound * np.clip(0.1 * (X.mean(axis=0) - X) / self.bound + np.clip(a, -1, 1), -1, 1)
 
         @property

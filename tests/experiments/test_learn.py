@@ -66,3 +66,29 @@ def test_learn_mfg_reference_row(tmp_path):
 
 def test_learn_cli_rejects_unknown_learner(tmp_path, capsys):
     assert main(["learn", "--learners", "dqn", "--out", str(tmp_path)]) == 2
+
+
+def test_learn_cli_nonuniform_residual_and_rl_fp(tmp_path):
+    """Nonuniform preset: the residual shared learner and RL fictitious play run end to end on the
+    evaluation population (types drawn first, then X0, from the documented seed); the MFG reference
+    cost is recomputed here with ``fixed_points(Empirical(X0), agent_types=...)``."""
+    out = tmp_path / "nonuniform"
+    assert main(["learn", "--learners", "shared_ppo_mfg,rl_fp", "--preset", "paper_binary_preferences",
+                 "--n-agents", "4", "--seeds", "0", "--profile", "test", "--timesteps", "128", "--steps", "10",
+                 "--rl-iterations", "1", "--interim-draws", "2", "--out", str(out)]) == 0
+    rows = json.loads((out / "learn_results.json").read_text())["rows"]
+    assert [r["learner"] for r in rows] == ["shared_ppo_mfg", "rl_fp"]
+
+    from equilibrium import Empirical
+    from equilibrium.presets import preset
+    p = preset("paper_binary_preferences")
+    game = p.game(steps=10)
+    rng = np.random.default_rng(10**6)
+    types = rng.choice(game.n_types, size=4, p=game.weights)
+    X0 = p.population().sample(4, rng)
+    best = min(float(np.mean(e.anticipated_cost(X0, agent_types=types)))
+               for e in game.fixed_points(Empirical(X0), agent_types=types))
+    for r in rows:
+        assert r["mfg_cost"] == pytest.approx(best, rel=1e-12)
+        assert 0 <= r["mean_eps"] <= r["max_eps"] and np.isfinite(r["interim_eps"])
+        assert len(r["curve"]["mean_eps"]) >= 2 and r["train_steps"] > 0
