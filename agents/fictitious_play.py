@@ -168,7 +168,7 @@ def rl_fictitious_play(n_agents: int, *, preset: str = "paper_binary", iteration
         X0: optional (N, n) initial states (instead of the draw from ``x0_seed``).
         agent_types: nonuniform presets: optional (N,) types of the population (default: drawn i.i.d.
             with the game's weights from ``default_rng([x0_seed, 1])``, the deviation env's convention
-            for fixed types); ignored (must be None or all 0) for a uniform preset.
+            for fixed types); for a uniform preset None (or all 0).
     """
     from stable_baselines3.common.monitor import Monitor
     from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
