@@ -117,13 +117,15 @@ class ResidualActions(ScaledActions):
         self.rho = float(residual_scale)
         if not self.rho > 0:
             raise ValueError(f"residual_scale must be > 0, got {residual_scale!r}")
+        self._typed = env.unwrapped.game.n_types > 1  # one type: the base is called as given (any f)
 
     def controls(self, k: int, X: np.ndarray, A: np.ndarray, *, agent_types=None) -> np.ndarray:
         """(N, m) physical controls of one population: states X (N, n), learner actions A (N, m), the
-        rows' types ``agent_types`` (N,) (None: the base's own)."""
+        rows' types ``agent_types`` (N,) (None, or a one-type game: the base as given)."""
         from .population import with_types
 
-        B = np.asarray(with_types(self.base, agent_types)(k, X, X.mean(axis=0)), dtype=np.float64)
+        base = with_types(self.base, agent_types) if self._typed else self.base
+        B = np.asarray(base(k, X, X.mean(axis=0)), dtype=np.float64)
         b = self.bound
         return b * np.clip(B / b + self.rho * np.clip(np.asarray(A, dtype=np.float64), -1.0, 1.0), -1.0, 1.0)
 
