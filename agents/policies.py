@@ -32,6 +32,7 @@ whole population in one batch.
 
 from __future__ import annotations
 
+import dataclasses
 from abc import ABC, abstractmethod
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -39,7 +40,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from envs.collective_choice.observations import field_slices
-from equilibrium import Equilibrium, Game, NonuniformEquilibrium, NonuniformGame
+from equilibrium import Game, NonuniformGame
 
 __all__ = [
     "MFGPolicy",
@@ -473,13 +474,9 @@ class MFGPolicy(TrackingPolicy):
 def no_social_game(game: Game | NonuniformGame) -> Game | NonuniformGame:
     """The same game with q = 0 (dynamics, targets, r, terminal weights, T, steps unchanged; a
     :class:`~equilibrium.NonuniformGame` keeps its types, each with its own A_θ, B_θ and M_θj)."""
-    if isinstance(game, NonuniformGame):
-        return NonuniformGame(game.types, game.targets, q=0.0, r=game.r, T=game.T, steps=game.steps,
-                              check_controllable=False)
-    if not isinstance(game, Game):
+    if not isinstance(game, Game | NonuniformGame):
         raise TypeError(f"game must be an equilibrium.Game or NonuniformGame, got {type(game).__name__}")
-    return Game(game.A, game.B, game.targets, q=0.0, r=game.r, M=game.M, T=game.T, steps=game.steps,
-                check_controllable=False)
+    return dataclasses.replace(game, q=0.0, check_controllable=False)
 
 
 class NoSocialPolicy(TrackingPolicy):
@@ -487,8 +484,8 @@ class NoSocialPolicy(TrackingPolicy):
 
     With q = 0 the agent's cost is Σ_k dt r/2|u_k|² + M_θj/2 |x_K − p_j|² for the chosen target j; for
     each type θ and target it is the LQR of the Riccati recursion with q = 0 (Γ_{j,K}^θ = M_θj I; one
-    recursion per type and distinct M_θj, the machinery of :meth:`~equilibrium.NonuniformGame.track`
-    on any path, since q = 0 makes the tracked path irrelevant), with value
+    recursion per type and distinct M_θj: ``typed_track`` of :func:`no_social_game` on any path, since
+    q = 0 makes the tracked path irrelevant), with value
     ½xᵀΓ_{j,0}^θx + β_{j,0}^θᵀx + δ_{j,0}^θ independent of the others. The agent picks at k = 0 the
     target of least value (ties → lowest index) and applies u_k = −K_{j,k}^θ x_k − f_{j,k}^θ. It
     ignores x̄ entirely; it is the policy of :func:`no_social_game`. A uniform game is the one-type
@@ -499,10 +496,7 @@ class NoSocialPolicy(TrackingPolicy):
     def __init__(self, game: Game | NonuniformGame, **kw):
         g0 = no_social_game(game)
         path = np.zeros((game.steps + 1, game.n))  # q = 0: the tracked path does not matter
-        cls = NonuniformEquilibrium if isinstance(g0, NonuniformGame) else Equilibrium
-        eq0 = cls(game=g0, population=None, split=np.full(game.l, 1.0 / game.l), mean_path=path,
-                  xbar0=path[0], residual=0.0)
-        super().__init__(game, eq0.typed_tracking, **kw)
+        super().__init__(game, g0.typed_track(path), **kw)
         self.no_social = g0
 
 

@@ -22,7 +22,7 @@ from scipy.linalg import expm
 
 from ._validation import as_float_array, as_scalar, as_split, as_system
 from .basins import BasinCoefficients, basin_coefficients
-from .protocol import GameProtocol, TypeArrays
+from .protocol import GameProtocol, TypeArrays, TypedTracking
 from .riccati import (
     MeanPathMap,
     RiccatiGains,
@@ -138,6 +138,18 @@ class Game(GameProtocol):
         if path.shape != (self.steps + 1, self.n):
             raise ValueError(f"path must have shape ({self.steps + 1}, {self.n}), got {path.shape}")
         return track(self.gains, path, self.targets, self.q * self.dt, self.M)
+
+    def typed_track(self, path) -> TypedTracking:
+        """:meth:`track` with a type axis first (one type; gains broadcast over the targets): the layout of
+        :meth:`NonuniformGame.track <equilibrium.nonuniform.NonuniformGame.track>` (:mod:`equilibrium.protocol`)."""
+        return self._typed(self.track(path))
+
+    def _typed(self, tr: TrackingSolution) -> TypedTracking:
+        G = self.gains
+        K, l, n, m = self.steps, self.l, self.n, self.m
+        return TypedTracking(path=tr.path, Gamma=np.broadcast_to(G.Gamma[None, :, None], (1, K + 1, l, n, n)),
+                             gain=np.broadcast_to(G.K[None, :, None], (1, K, l, m, n)), beta=tr.beta[None],
+                             delta=tr.delta[None], feedforward=tr.feedforward[None])
 
     def mean_path(self, xbar0, split) -> np.ndarray:
         """(K+1, n) the fixed-point path y_λ for initial mean x̄_0 and split λ (eq:fixpoint)."""

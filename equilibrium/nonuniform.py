@@ -442,6 +442,10 @@ class NonuniformGame(GameProtocol):
             a.setflags(write=False)
         return NonuniformTracking(path=path, Gamma=Gamma, gain=gain, beta=beta, delta=delta, feedforward=ff)
 
+    def typed_track(self, path) -> NonuniformTracking:
+        """:meth:`track` (already with the type axis first; :mod:`equilibrium.protocol`)."""
+        return self.track(path)
+
     # ------------------------------------------------------------------ agents
     def _check_target_index(self, j) -> int:
         if isinstance(j, bool) or not isinstance(j, int | np.integer) or not 0 <= j < self.l:

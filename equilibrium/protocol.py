@@ -8,6 +8,7 @@
   ``type_arrays`` (:class:`TypeArrays`), ``check_agent_types(agent_types, N)``, ``check_type_index(θ)``;
 * the discrete game of docs/conventions.md §1: ``step(X, U, *, agent_types=None)``,
   ``terminal_distance2(XK)``, ``cost_parts(X, U, *, mean=None, agent_types=None)``, ``cost(...)``;
+* ``typed_track(path)``: the tracking solution of every type and target for a path (:class:`TypedTracking`);
 * ``fixed_points(population, *, agent_types=None, **options)`` and ``same_game(other)``.
 
 A uniform game has T = 1 and accepts ``agent_types=None`` or all zeros. Equilibria

@@ -64,12 +64,9 @@ class Equilibrium:
 
     @cached_property
     def typed_tracking(self) -> TypedTracking:
-        """:attr:`tracking` with a type axis first (one type; gains broadcast over the targets)."""
-        G, tr = self.game.gains, self.tracking
-        K, l, n, m = self.game.steps, self.game.l, self.game.n, self.game.m
-        return TypedTracking(path=self.mean_path, Gamma=np.broadcast_to(G.Gamma[None, :, None], (1, K + 1, l, n, n)),
-                             gain=np.broadcast_to(G.K[None, :, None], (1, K, l, m, n)), beta=tr.beta[None],
-                             delta=tr.delta[None], feedforward=tr.feedforward[None])
+        """:attr:`tracking` with a type axis first (one type; gains broadcast over the targets;
+        ``Game.typed_track``)."""
+        return self.game._typed(self.tracking)
 
     @cached_property
     def closed_loop_affine(self) -> tuple[np.ndarray, np.ndarray]:
