@@ -92,3 +92,20 @@ def test_learn_cli_nonuniform_residual_and_rl_fp(tmp_path):
         assert r["mfg_cost"] == pytest.approx(best, rel=1e-12)
         assert 0 <= r["mean_eps"] <= r["max_eps"] and np.isfinite(r["interim_eps"])
         assert len(r["curve"]["mean_eps"]) >= 2 and r["train_steps"] > 0
+
+
+def test_learn_cli_no_social_residual(tmp_path):
+    """The residual learner around the q = 0 LQR runs end to end; its row is scored against the MFG equilibria
+    of its X0 (recomputed here) and its ε is exact (the policy ignores x̄)."""
+    out = tmp_path / "ns"
+    assert main(["learn", "--learners", "shared_ppo_no_social", "--n-agents", "3", "--seeds", "0", "--profile", "test",
+                 "--timesteps", "256", "--steps", "8", "--interim-draws", "2", "--out", str(out)]) == 0
+    (row,) = json.loads((out / "learn_results.json").read_text())["rows"]
+    assert row["learner"] == "shared_ppo_no_social" and row["exact"]
+    from equilibrium import Empirical
+    from equilibrium.presets import preset
+    p = preset("paper_binary")
+    game = p.game(steps=8)
+    X0 = p.population().sample(3, np.random.default_rng(10**6))
+    assert row["mfg_cost"] == pytest.approx(min(e.social_cost for e in game.fixed_points(Empirical(X0))), rel=1e-12)
+    assert 0 <= row["mean_eps"] <= row["max_eps"]
