@@ -26,6 +26,7 @@ the same finite population (all fixed points of F for Empirical(X0), paper secti
 
 from __future__ import annotations
 
+import functools
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -55,6 +56,9 @@ __all__ = [
     "make_shared_vec_env",
     "train_shared",
 ]
+
+
+RESIDUAL_LAWS = (None, "mfg", "no_social")
 
 
 class ScaledActions(BaseParallelWrapper):
@@ -102,25 +106,32 @@ class ResidualActions(ScaledActions):
 
     ``base``: a row-wise f(k, X, xbar) (physical units) evaluated on the env's current states, e.g.
     :class:`~agents.population.ClosedLoopTracking` of the MFG policy; a = 0 reproduces it, so the
-    learner starts from that structure and learns a correction of at most ρ (in units of b).
+    learner starts from that structure and learns a correction of at most ρ (in units of b). The base
+    is evaluated with the rows' types (:func:`~agents.population.with_types`: the env's current
+    ``agent_types``, redrawn at every reset in a nonuniform task).
     """
 
-    def __init__(self, env, base, scale=None, residual_scale=0.3):
+    def __init__(self, env, base, scale=None, residual_scale=0.1):
         super().__init__(env, scale)
         self.base = base
         self.rho = float(residual_scale)
         if not self.rho > 0:
             raise ValueError(f"residual_scale must be > 0, got {residual_scale!r}")
+        self._typed = env.unwrapped.game.n_types > 1  # one type: the base is called as given (any f)
 
-    def controls(self, k: int, X: np.ndarray, A: np.ndarray) -> np.ndarray:
-        """(N, m) physical controls of one population: states X (N, n), learner actions A (N, m)."""
-        B = np.asarray(self.base(k, X, X.mean(axis=0)), dtype=np.float64)
+    def controls(self, k: int, X: np.ndarray, A: np.ndarray, *, agent_types=None) -> np.ndarray:
+        """(N, m) physical controls of one population: states X (N, n), learner actions A (N, m), the
+        rows' types ``agent_types`` (N,) (None, or a one-type game: the base as given)."""
+        from .population import with_types
+
+        base = with_types(self.base, agent_types) if self._typed else self.base
+        B = np.asarray(base(k, X, X.mean(axis=0)), dtype=np.float64)
         b = self.bound
         return b * np.clip(B / b + self.rho * np.clip(np.asarray(A, dtype=np.float64), -1.0, 1.0), -1.0, 1.0)
 
     @property
     def array_form(self) -> dict:
-        """For an array-level adapter: the map (k, X, A) ↦ U of :meth:`controls`."""
+        """For an array-level adapter: the map (k, X, A, *, agent_types) ↦ U of :meth:`controls`."""
         return {"actions": self.controls}
 
     def step(self, actions):
@@ -131,16 +142,17 @@ class ResidualActions(ScaledActions):
         X = np.asarray(base.states, dtype=np.float64)
         A = np.zeros((X.shape[0], base.game.m))
         A[rows] = np.stack([np.asarray(actions[a], dtype=np.float64) for a in names]) if names else 0.0
-        U = self.controls(base.core.k, X, A)
+        U = self.controls(base.core.k, X, A, agent_types=base.agent_types)
         return self.env.step({a: U[i] for a, i in zip(names, rows, strict=True)})
 
 
 class SharedShaping(BaseParallelWrapper):
     """Potential-based reward shaping for every agent: r_{i,k} + Φ_{k+1}(x_{i,k+1}) − Φ_k(x_{i,k}).
 
-    Φ_k(x) = −min_j V_k^j(x) with the value functions of a :class:`~agents.policies.TrackingPolicy`
+    Φ_k(x) = −min_j V_k^{θ j}(x) with the value functions of a :class:`~agents.policies.TrackingPolicy`
     (``NoSocialPolicy``: the q = 0 LQR cost-to-go, no knowledge of any equilibrium; ``MFGPolicy``:
-    the equilibrium's tracking cost-to-go), Φ_K ≡ 0. Each agent's shaped return is its true return
+    the equilibrium's tracking cost-to-go) for the agent's type θ (the env's current ``agent_types``),
+    Φ_K ≡ 0. Each agent's shaped return is its true return
     plus −Φ_0(x_{i,0}), which no policy can change, and Φ depends on the agent's own state only, so
     the Nash equilibria of the game are preserved (Devlin & Kudenko 2011); only the learning signal
     becomes dense (credit at the step that earns it instead of at the terminal cost).
@@ -160,7 +172,7 @@ class SharedShaping(BaseParallelWrapper):
         from .forms import value_potential
 
         base = self.env.unwrapped
-        return value_potential(self._values, base.core.k, base.states)
+        return value_potential(self._values, base.core.k, base.states, agent_types=base.agent_types)
 
     def reset(self, seed=None, options=None):
         out = self.env.reset(seed=seed, options=options)
@@ -229,7 +241,8 @@ class SharedTask:
         n_agents: N.
         preset: a preset name of :mod:`equilibrium.presets`, or of :mod:`equilibrium.presets_nonuniform`
             (section 5: the agents' types are redrawn at every reset with the game's weights and the
-            observation ends with the type one-hot; shaping must then be None).
+            observation ends with the type one-hot; the shaping potentials and residual base laws are
+            those of each agent's type).
         observation: "local" (x_i, τ) or "mean" (x_i, τ, x̄_k).
         steps: optional override of the preset's number of steps K.
         action_scale: physical size b of the learner's action a ∈ [−1, 1]^m (u = b a); None: the
@@ -238,11 +251,16 @@ class SharedTask:
             of paper_binary (their largest |u| component is ≈ 40).
         shaping: None, "no_social" or "mfg": potential-based reward shaping (:class:`SharedShaping`)
             with the q = 0 LQR cost-to-go or the equilibrium's (lowest social cost, of the population).
-        residual: None, or "mfg": the learner outputs a correction around the MFG law of P0's
-            lowest-cost equilibrium with the target re-chosen by cost-to-go (:class:`ResidualActions`
-            with :class:`~agents.population.ClosedLoopTracking`; uniform presets): a learner that
-            starts from the mean-field structure (it knows that equilibrium), not from scratch.
-        residual_scale: ρ of the residual form.
+        residual: None, "mfg" or "no_social": the learner outputs a correction around a base law with
+            the target re-chosen by cost-to-go (:class:`ResidualActions` with
+            :class:`~agents.population.ClosedLoopTracking`, evaluated with each agent's type). "mfg": the
+            MFG law of P0's lowest-cost equilibrium — a learner that starts from the mean-field structure (it knows
+            that equilibrium); "no_social": the q = 0 LQR towards the nearest target (it knows the
+            dynamics and the targets, not the social term nor any equilibrium).
+        residual_scale: ρ of the residual form (the largest correction, in units of ``action_scale``).
+            0.1 by default, chosen on validation draws of X0 (``default_rng(5·10⁶ + s)``, never the
+            evaluation populations of ``collective-choice learn``) among {0.05, 0.1, 0.3} with the
+            profile's ``shared_residual_kwargs`` (docs/learned_populations.md).
     """
 
     n_agents: int
@@ -252,7 +270,7 @@ class SharedTask:
     action_scale: float | None = 50.0
     shaping: str | None = "no_social"
     residual: str | None = None
-    residual_scale: float = 0.3
+    residual_scale: float = 0.1
 
     def __post_init__(self):
         if isinstance(self.n_agents, bool) or not isinstance(self.n_agents, int) or self.n_agents < 1:
@@ -261,15 +279,12 @@ class SharedTask:
             raise ValueError(f"shaping must be None, 'no_social' or 'mfg', got {self.shaping!r}")
         if self.observation not in ("local", "mean"):
             raise ValueError(f"observation must be 'local' or 'mean', got {self.observation!r}")
-        if self.residual not in (None, "mfg"):
-            raise ValueError(f"residual must be None or 'mfg', got {self.residual!r}")
-        # the residual's base law and the shaping potentials take no agent types: one-type games only
-        several_types = self.n_types > 1  # also checks the preset name
-        if self.residual is not None and several_types:
-            raise ValueError("residual='mfg' supports uniform presets only")
-        if several_types and self.shaping is not None:
-            raise ValueError(f"shaping must be None for a nonuniform preset ({self.preset!r}): the shaping "
-                             f"potentials are uniform-game cost-to-go functions, got {self.shaping!r}")
+        if self.residual not in RESIDUAL_LAWS:
+            raise ValueError(f"residual must be one of {RESIDUAL_LAWS}, got {self.residual!r}")
+        if not (isinstance(self.residual_scale, int | float) and not isinstance(self.residual_scale, bool)
+                and np.isfinite(self.residual_scale) and self.residual_scale > 0):
+            raise ValueError(f"residual_scale must be a finite number > 0, got {self.residual_scale!r}")
+        self._preset()  # checks the preset name
 
     @property
     def n_types(self) -> int:
@@ -286,14 +301,21 @@ class SharedTask:
     def population(self):
         return self._preset().population()
 
+    def p0_equilibrium(self):
+        """P0's lowest-cost equilibrium (``fixed_points(population)[0]``; computed once per preset and K)."""
+        return _p0_equilibrium(self.preset, self.steps)
+
     def residual_base(self):
         """The base population policy of the residual form (None without residual)."""
         if self.residual is None:
             return None
-        from .policies import MFGPolicy
+        from .policies import MFGPolicy, NoSocialPolicy
         from .population import ClosedLoopTracking
 
-        return ClosedLoopTracking(MFGPolicy(self.game().fixed_points(self.population())[0]))
+        game = self.game()
+        if self.residual == "no_social":
+            return ClosedLoopTracking(NoSocialPolicy(game))
+        return ClosedLoopTracking(MFGPolicy(self.p0_equilibrium()))
 
     def make_env(self, scaled: bool = True, **kw):
         """The ParallelEnv (float32 observations); for training (``scaled``): actions in [−1, 1] and
@@ -316,8 +338,15 @@ class SharedTask:
         if self.shaping == "no_social":
             env = SharedShaping(env, NoSocialPolicy(game))
         elif self.shaping == "mfg":
-            env = SharedShaping(env, MFGPolicy(game.fixed_points(self.population())[0]))
+            env = SharedShaping(env, MFGPolicy(self.p0_equilibrium()))
         return env
+
+
+@functools.lru_cache(maxsize=8)
+def _p0_equilibrium(preset: str, steps: int | None):
+    p = get_preset(preset)
+    game = p.game() if steps is None else p.game(steps=steps)
+    return game.fixed_points(p.population())[0]
 
 
 def make_shared_vec_env(task: SharedTask, n_envs: int = 1, seed: int | None = None, normalize: bool = True,
@@ -379,8 +408,11 @@ class SharedPolicy(Policy):
         a = np.clip(np.asarray(a, dtype=np.float64), -1.0, 1.0)
         if self.base is None:
             return self.bound * a
+        from .population import with_types
+
         k, X, _ = self.layout.decode(obs)
-        B = np.asarray(self.base(int(k[0]), X, X.mean(axis=0)), dtype=np.float64)
+        base = with_types(self.base, self.layout.decode_types(obs))  # the rows' types, from the one-hot
+        B = np.asarray(base(int(k[0]), X, X.mean(axis=0)), dtype=np.float64)
         return self.bound * np.clip(B / self.bound + self.rho * a, -1.0, 1.0)
 
     def control(self, k, X, *, agent_types=None) -> np.ndarray:
@@ -443,6 +475,13 @@ class SharedLearner:
 SHARED_ALGOS = ("ppo", "sac")
 
 
+def _merged(kw: dict, overrides: dict) -> dict:
+    """``kw`` updated by ``overrides``, ``policy_kwargs`` merged key by key (fresh dicts)."""
+    out = {**kw, **overrides}
+    out["policy_kwargs"] = {**kw.get("policy_kwargs", {}), **overrides.get("policy_kwargs", {})}
+    return out
+
+
 def train_shared(task: SharedTask, profile: str | TrainingProfile = "quick", seed: int = 0, *, algo: str = "ppo",
                  timesteps: int | None = None, tensorboard_log: str | None = None, progress_bar: bool = False,
                  verbose: int = 0, torch_threads: int = 1, callback=None) -> SharedLearner:
@@ -456,7 +495,8 @@ def train_shared(task: SharedTask, profile: str | TrainingProfile = "quick", see
     Args:
         task: the :class:`SharedTask`.
         profile: a :class:`TrainingProfile` or its name; uses ``shared_timesteps``, ``shared_n_envs``,
-            ``shared_kwargs`` (PPO) or ``algo_kwargs["sac"]`` (SAC).
+            ``shared_kwargs`` (PPO; updated by ``shared_residual_kwargs`` for a residual task) or
+            ``algo_kwargs["sac"]`` (SAC).
         seed: seeds the learner (torch, numpy) and the envs' initial-state draws.
         algo: "ppo" or "sac".
         timesteps: override of the budget (agent-steps: each env step of the N-agent game counts N).
@@ -472,7 +512,7 @@ def train_shared(task: SharedTask, profile: str | TrainingProfile = "quick", see
     _sb3.configure_torch(torch_threads)
     kw = dict(prof.shared_kwargs) if algo == "ppo" else prof.kwargs("sac")
     kw.pop("noise_std", None)
-    kw["policy_kwargs"] = dict(kw.get("policy_kwargs", {}))
+    kw = _merged(kw, prof.shared_residual_kwargs if task.residual is not None and algo == "ppo" else {})
     gamma = kw.get("gamma", 1.0)
     venv = make_shared_vec_env(task, prof.shared_n_envs, seed=seed, gamma=gamma)
     total = int(prof.shared_timesteps if timesteps is None else timesteps)
@@ -550,17 +590,18 @@ def evaluate_shared(learner: SharedLearner, n_episodes: int | None = None, seed:
     for e in range(E):
         X0 = pop.sample(N, rng)
         X, U, _ = rollout_env(policy, env, X0)
+        tk = {"agent_types": np.array(base.agent_types)} if game.n_types > 1 else {}  # this episode's types
         split[e] = np.bincount(game.terminal_distance2(X[-1]).argmin(axis=1), minlength=l) / N
         xbar = X.mean(axis=1)
-        eqs = game.fixed_points(Empirical(X0))
+        eqs = game.fixed_points(Empirical(X0), **tk)
         d = [np.linalg.norm(xbar - q.mean_path, axis=1) for q in eqs]
         best = int(np.argmin([np.sqrt(np.mean(di ** 2)) for di in d]))
         rms[e], mx[e] = np.sqrt(np.mean(d[best] ** 2)), d[best].max()
         mfg_split[e] = eqs[best].split
-        br = best_responses(game, trajectories=(X, U))
+        br = best_responses(game, trajectories=(X, U), **tk)
         eps_mean[e], eps_max[e] = br.eps.mean(), br.eps.max()
         cost[e] = br.equilibrium_cost.mean()
-        ref = best_responses(game, eqs[0], X0)
+        ref = best_responses(game, eqs[0], X0, **tk)
         mfg_eps[e], mfg_cost[e] = ref.eps.mean(), ref.equilibrium_cost.mean()
     m, lo, hi = mean_ci(eps_mean)
     return SharedResult(
