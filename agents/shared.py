@@ -467,12 +467,17 @@ class SharedLearner:
         task = SharedTask(**meta["task"])
         vecnorm = _sb3.load_vecnormalize(path, lambda: make_shared_vec_env(task, normalize=False))
         algo = meta.get("algo", "ppo")
-        model = _sb3.algorithm_class(algo).load(path / "model.zip", device="cpu")
+        model = _algorithm_class(algo).load(path / "model.zip", device="cpu")
         return cls(task=task, model=model, vecnorm=vecnorm, seed=meta["seed"], timesteps=meta["timesteps"],
                    wall_time=meta["wall_time"], profile=meta["profile"], extra=meta.get("extra", {}), algo=algo)
 
 
-SHARED_ALGOS = ("ppo", "sac")
+SHARED_ALGOS = ("ppo", "mappo", "sac")
+
+
+def _algorithm_class(algo: str):
+    """The SB3 class of a shared algorithm ("mappo" is PPO with :class:`~agents.mean_critic.MeanCriticPolicy`)."""
+    return _sb3.algorithm_class("ppo" if algo == "mappo" else algo)
 
 
 def _merged(kw: dict, overrides: dict) -> dict:
@@ -488,7 +493,10 @@ def train_shared(task: SharedTask, profile: str | TrainingProfile = "quick", see
     """Train one policy shared by all N agents (module docstring).
 
     ``algo="ppo"``: IPPO-style parameter sharing (each agent's experience is an independent PPO
-    sample of the one policy; the critic sees the agent's own observation). ``algo="sac"``: shared
+    sample of the one policy; the critic sees the agent's own observation). ``algo="mappo"``: the same
+    PPO with a MAPPO-style critic that also sees the realized mean x̄_k while the actor sees only the
+    agent's own (x_i, τ) (:mod:`agents.mean_critic`; needs ``task.observation == "mean"``; the learned
+    policy ignores x̄, so its ε is exact). ``algo="sac"``: shared
     SAC, one replay buffer filled by every agent (off-policy; the profile's ``sac`` hyperparameters
     of the deviators, with ``gradient_steps`` per vector step).
 
@@ -498,7 +506,7 @@ def train_shared(task: SharedTask, profile: str | TrainingProfile = "quick", see
             ``shared_kwargs`` (PPO; updated by ``shared_residual_kwargs`` for a residual task) or
             ``algo_kwargs["sac"]`` (SAC).
         seed: seeds the learner (torch, numpy) and the envs' initial-state draws.
-        algo: "ppo" or "sac".
+        algo: "ppo", "mappo" or "sac".
         timesteps: override of the budget (agent-steps: each env step of the N-agent game counts N).
         tensorboard_log: directory for TensorBoard (None: off; ignored with a warning if not installed).
         progress_bar: show SB3's progress bar (needs tqdm and rich; else ignored with a warning).
@@ -507,16 +515,26 @@ def train_shared(task: SharedTask, profile: str | TrainingProfile = "quick", see
     algo = str(algo).lower()
     if algo not in SHARED_ALGOS:
         raise ValueError(f"algo must be one of {SHARED_ALGOS}, got {algo!r}")
-    cls = _sb3.algorithm_class(algo)
+    if algo == "mappo" and task.observation != "mean":
+        raise ValueError(f"algo='mappo' needs task.observation='mean' (its critic sees x̄), got {task.observation!r}")
+    cls = _algorithm_class(algo)
     prof = get_profile(profile)
     _sb3.configure_torch(torch_threads)
-    kw = dict(prof.shared_kwargs) if algo == "ppo" else prof.kwargs("sac")
+    on_policy = algo in ("ppo", "mappo")
+    kw = dict(prof.shared_kwargs) if on_policy else prof.kwargs("sac")
     kw.pop("noise_std", None)
-    kw = _merged(kw, prof.shared_residual_kwargs if task.residual is not None and algo == "ppo" else {})
+    kw = _merged(kw, prof.shared_residual_kwargs if task.residual is not None and on_policy else {})
+    policy = "MlpPolicy"
+    if algo == "mappo":
+        from .mean_critic import MeanCriticPolicy
+
+        layout = ObservationLayout.from_env(task.make_env(scaled=False).unwrapped)
+        kw["policy_kwargs"]["actor_hidden"] = list(range(layout.mean_start, layout.mean_start + layout.n))
+        policy = MeanCriticPolicy
     gamma = kw.get("gamma", 1.0)
     venv = make_shared_vec_env(task, prof.shared_n_envs, seed=seed, gamma=gamma)
     total = int(prof.shared_timesteps if timesteps is None else timesteps)
-    model = cls("MlpPolicy", venv, seed=seed, verbose=verbose, device="cpu",
+    model = cls(policy, venv, seed=seed, verbose=verbose, device="cpu",
                 tensorboard_log=_sb3.tensorboard_log_dir(tensorboard_log), **kw)
     t0 = time.perf_counter()
     model.learn(total_timesteps=total, progress_bar=_sb3.progress_bar_enabled(progress_bar),

@@ -30,6 +30,8 @@ Learners (``--learners``):
   against the current population (:func:`agents.fictitious_play.rl_fictitious_play`);
 * ``shared_ppo``, ``shared_sac`` — parameter sharing (IPPO-style PPO, shared SAC) on the
   PettingZoo env (:func:`agents.shared.train_shared`), observation ``--observation``;
+* ``shared_mappo`` — parameter-sharing PPO with a MAPPO-style critic that also sees x̄_k, the actor
+  seeing (x_i, τ) only (:mod:`agents.mean_critic`; exact ε);
 * ``shared_ppo_mfg`` — shared PPO in residual form around the MFG law of P0's lowest-cost
   equilibrium (``SharedTask(residual="mfg")``): it starts from the mean-field structure;
 * ``shared_ppo_no_social`` — shared PPO in residual form around the q = 0 LQR towards the nearest
@@ -54,7 +56,8 @@ import numpy as np
 
 __all__ = ["LEARNERS", "LearnConfig", "add_arguments", "evaluate_population", "main", "run_learner"]
 
-LEARNERS = ("mfg_p0", "fp", "fp_finite", "rl_fp", "shared_ppo", "shared_ppo_mfg", "shared_ppo_no_social", "shared_sac")
+LEARNERS = ("mfg_p0", "fp", "fp_finite", "rl_fp", "shared_ppo", "shared_ppo_mfg", "shared_ppo_no_social",
+            "shared_mappo", "shared_sac")
 RESIDUAL_LEARNERS = {"shared_ppo_mfg": "mfg", "shared_ppo_no_social": "no_social"}
 MODEL_LEARNERS = ("mfg_p0", "fp", "fp_finite")
 EVAL_SEED_OFFSET = 10**6
@@ -203,7 +206,9 @@ def _run_shared(cfg, game, pop, N, seed, X0, types, algo: str, residual: str | N
     from equilibrium import expected_policy_exploitability
 
     # the default task: no-social potential shaping (each agent's type's q = 0 LQR cost-to-go)
-    task = SharedTask(N, preset=cfg.preset, observation=cfg.observation, steps=cfg.steps, residual=residual)
+    # mappo: the env observes x̄ for the critic; the actor, hence the learned policy, ignores it (exact ε)
+    observation = "mean" if algo == "mappo" else cfg.observation
+    task = SharedTask(N, preset=cfg.preset, observation=observation, steps=cfg.steps, residual=residual)
     prof = get_profile(cfg.profile)
     total = int(prof.shared_timesteps if cfg.timesteps is None else cfg.timesteps)
     every = cfg.eval_every or max(1, total // 10)
@@ -220,7 +225,7 @@ def _run_shared(cfg, game, pop, N, seed, X0, types, algo: str, residual: str | N
     def f_of(model, venv, agent_types=types):
         return SB3PopulationPolicy(model, venv, layout, bound, agent_types=agent_types, base=res_base,
                                    residual_scale=task.residual_scale)
-    obs_mean = cfg.observation == "mean"
+    obs_mean = observation == "mean" and algo != "mappo"
     cb = exploitability_callback(game, X0, f_of, every, agent_types=types, observes_mean=obs_mean)
     learner = train_shared(task, cfg.profile, seed=seed, algo=algo, timesteps=total, callback=cb)
     f = learner.population_policy(agent_types=types, env=env)
@@ -232,6 +237,14 @@ def _run_shared(cfg, game, pop, N, seed, X0, types, algo: str, residual: str | N
                                                        "wall_time")}
     return {**ev, "wall_time": learner.wall_time, "train_steps": learner.timesteps,
             "interim": ex.per_draw["eps_mean"].tolist(), "curve": curve}
+
+
+def _observation_label(cfg: LearnConfig, learner: str) -> str:
+    """What the learned policy observes: "model" (planners), "local" / "mean" (``--observation``), or the
+    MAPPO learner's "local (critic: x̄)"."""
+    if learner in MODEL_LEARNERS:
+        return "model"
+    return "local (critic: x̄)" if learner == "shared_mappo" else cfg.observation
 
 
 def run_learner(cfg: LearnConfig, learner: str, N: int, seed: int) -> dict:
@@ -252,7 +265,7 @@ def run_learner(cfg: LearnConfig, learner: str, N: int, seed: int) -> dict:
         row = _run_shared(cfg, game, pop, N, seed, X0, types, learner.removeprefix("shared_"))
     m, lo, hi = _ci(row["interim"])
     row.update({"learner": learner, "preset": cfg.preset, "n_agents": N, "seed": seed,
-                "observation": cfg.observation if learner not in MODEL_LEARNERS else "model",
+                "observation": _observation_label(cfg, learner),
                 "profile": cfg.profile, "interim_eps": m, "interim_eps_ci": [lo, hi]})
     return row
 
@@ -313,7 +326,8 @@ def plot_curves(rows: list[dict], path: Path) -> Path | None:
         return None
     fig, (a1, a2) = figure(1, 2, size=(9.0, 3.6))
     colors = {"mfg_p0": "#7f7f7f", "fp": "#1f77b4", "fp_finite": "#2ca02c", "rl_fp": "#d62728", "shared_ppo": "#9467bd",
-              "shared_ppo_mfg": "#e377c2", "shared_ppo_no_social": "#bcbd22", "shared_sac": "#8c564b"}
+              "shared_ppo_mfg": "#e377c2", "shared_ppo_no_social": "#bcbd22", "shared_mappo": "#17becf",
+              "shared_sac": "#8c564b"}
     seen = set()
     for r in rows:
         c = r["curve"]
@@ -398,7 +412,7 @@ def main(args: argparse.Namespace) -> int:
     for learner in cfg.learners:
         for N in cfg.n_agents:
             for seed in cfg.seeds:
-                obs = cfg.observation if learner not in MODEL_LEARNERS else "model"
+                obs = _observation_label(cfg, learner)
                 if (learner, obs, N, seed, cfg.preset, cfg.profile) in done:
                     continue
                 t0 = time.perf_counter()

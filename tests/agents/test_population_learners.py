@@ -281,3 +281,35 @@ def test_residual_task_native_route_equals_supersuit(name):
     if name != "paper_binary":  # the copies' types differ (so a wrong copy's types would be caught)
         t = [np.array(e.agent_types) for e in native.venv.envs]
         assert not np.array_equal(t[0], t[1]) and 0 < np.concatenate(t).sum() < 6
+
+
+def test_mappo_actor_ignores_the_mean_and_critic_sees_it(tmp_path):
+    """``algo="mappo"``: the actor's output does not change when the x̄ columns change (so the population
+    policy ignores x̄ and the oracle's ε is exact), the critic's does; save / load keeps both."""
+    import torch
+
+    task = SharedTask(4, steps=10, observation="mean")
+    learner = train_shared(task, "test", seed=0, algo="mappo", timesteps=256)
+    layout = learner.policy().layout
+    cols = list(range(layout.mean_start, layout.mean_start + layout.n))
+    rng = np.random.default_rng(0)
+    obs = rng.normal(size=(64, layout.size)).astype(np.float32)
+    obs2 = obs.copy()
+    obs2[:, cols] += rng.normal(scale=3.0, size=(64, len(cols))).astype(np.float32)
+    pol = learner.model.policy
+    with torch.no_grad():
+        a1 = pol.get_distribution(torch.as_tensor(obs)).distribution.mean
+        a2 = pol.get_distribution(torch.as_tensor(obs2)).distribution.mean
+        v1, v2 = pol.predict_values(torch.as_tensor(obs)), pol.predict_values(torch.as_tensor(obs2))
+    assert torch.equal(a1, a2)
+    assert not torch.allclose(v1, v2)
+    X0 = task.population().sample(4, np.random.default_rng(1))
+    r = policy_best_responses(task.game(), learner.population_policy(), X0)
+    assert r.exact  # detected by probing x̄: the learned policy ignores it
+    learner.save(tmp_path / "m")
+    back = SharedLearner.load(tmp_path / "m")
+    with torch.no_grad():
+        b1 = back.model.policy.get_distribution(torch.as_tensor(obs)).distribution.mean
+    assert back.algo == "mappo" and torch.equal(a1, b1)
+    with pytest.raises(ValueError, match="mean"):
+        train_shared(SharedTask(3, steps=6), "test", algo="mappo", timesteps=64)

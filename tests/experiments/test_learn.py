@@ -109,3 +109,16 @@ def test_learn_cli_no_social_residual(tmp_path):
     X0 = p.population().sample(3, np.random.default_rng(10**6))
     assert row["mfg_cost"] == pytest.approx(min(e.social_cost for e in game.fixed_points(Empirical(X0))), rel=1e-12)
     assert 0 <= row["mean_eps"] <= row["max_eps"]
+
+
+def test_learn_cli_mappo_row_is_exact(tmp_path):
+    """``shared_mappo`` trains with x̄ in the env's observation (for its critic) but its policy ignores x̄:
+    the row's ε is exact, labelled as such, and --resume recognizes the row."""
+    out = tmp_path / "mappo"
+    args = ["learn", "--learners", "shared_mappo", "--n-agents", "3", "--seeds", "0", "--profile", "test",
+            "--timesteps", "256", "--steps", "8", "--interim-draws", "2", "--out", str(out)]
+    assert main(args) == 0
+    (row,) = json.loads((out / "learn_results.json").read_text())["rows"]
+    assert row["exact"] and row["observation"] == "local (critic: x̄)"
+    assert main([*args, "--resume"]) == 0
+    assert len(json.loads((out / "learn_results.json").read_text())["rows"]) == 1
