@@ -247,6 +247,11 @@ def _observation_label(cfg: LearnConfig, learner: str) -> str:
     return "local (critic: x̄)" if learner == "shared_mappo" else cfg.observation
 
 
+def _budget(cfg: LearnConfig, learner: str) -> int | None:
+    """The ``--timesteps`` override a learner trains with (None: the profile's; the planners train nothing)."""
+    return None if learner in MODEL_LEARNERS else cfg.timesteps
+
+
 def run_learner(cfg: LearnConfig, learner: str, N: int, seed: int) -> dict:
     """Train ``learner`` for N agents with ``seed`` and evaluate it (module docstring)."""
     if learner not in LEARNERS:
@@ -265,8 +270,8 @@ def run_learner(cfg: LearnConfig, learner: str, N: int, seed: int) -> dict:
         row = _run_shared(cfg, game, pop, N, seed, X0, types, learner.removeprefix("shared_"))
     m, lo, hi = _ci(row["interim"])
     row.update({"learner": learner, "preset": cfg.preset, "n_agents": N, "seed": seed,
-                "observation": _observation_label(cfg, learner),
-                "profile": cfg.profile, "interim_eps": m, "interim_eps_ci": [lo, hi]})
+                "observation": _observation_label(cfg, learner), "profile": cfg.profile,
+                "budget": _budget(cfg, learner), "interim_eps": m, "interim_eps_ci": [lo, hi]})
     return row
 
 
@@ -395,7 +400,9 @@ def _config(args) -> LearnConfig:
 
 
 def _key(r: dict) -> tuple:
-    return (r["learner"], r["observation"], r["n_agents"], r["seed"], r["preset"], r["profile"])
+    """What identifies a finished run for ``--resume``: learner, observation, N, seed, preset, profile and the
+    ``--timesteps`` override (``budget``; None: the profile's, also for rows written before it was recorded)."""
+    return (r["learner"], r["observation"], r["n_agents"], r["seed"], r["preset"], r["profile"], r.get("budget"))
 
 
 def main(args: argparse.Namespace) -> int:
@@ -413,7 +420,7 @@ def main(args: argparse.Namespace) -> int:
         for N in cfg.n_agents:
             for seed in cfg.seeds:
                 obs = _observation_label(cfg, learner)
-                if (learner, obs, N, seed, cfg.preset, cfg.profile) in done:
+                if (learner, obs, N, seed, cfg.preset, cfg.profile, _budget(cfg, learner)) in done:
                     continue
                 t0 = time.perf_counter()
                 row = run_learner(cfg, learner, N, seed)

@@ -122,3 +122,8 @@ def test_learn_cli_mappo_row_is_exact(tmp_path):
     assert row["exact"] and row["observation"] == "local (critic: x̄)"
     assert main([*args, "--resume"]) == 0
     assert len(json.loads((out / "learn_results.json").read_text())["rows"]) == 1
+    # another budget is another run: --resume keeps the first row and adds the new one
+    args[args.index("--timesteps") + 1] = "512"
+    assert main([*args, "--resume"]) == 0
+    rows = json.loads((out / "learn_results.json").read_text())["rows"]
+    assert [r["budget"] for r in rows] == [256, 512]
