@@ -36,6 +36,7 @@ from gymnasium import spaces
 from pettingzoo.utils import BaseParallelWrapper
 
 from equilibrium import Empirical
+from equilibrium._validation import as_scalar
 from equilibrium.presets import preset as get_preset
 
 from . import _sb3
@@ -114,9 +115,7 @@ class ResidualActions(ScaledActions):
     def __init__(self, env, base, scale=None, residual_scale=0.1):
         super().__init__(env, scale)
         self.base = base
-        self.rho = float(residual_scale)
-        if not self.rho > 0:
-            raise ValueError(f"residual_scale must be > 0, got {residual_scale!r}")
+        self.rho = as_scalar(residual_scale, "residual_scale", low=0.0, low_open=True)
         self._typed = env.unwrapped.game.n_types > 1  # one type: the base is called as given (any f)
 
     def controls(self, k: int, X: np.ndarray, A: np.ndarray, *, agent_types=None) -> np.ndarray:
@@ -281,9 +280,7 @@ class SharedTask:
             raise ValueError(f"observation must be 'local' or 'mean', got {self.observation!r}")
         if self.residual not in RESIDUAL_LAWS:
             raise ValueError(f"residual must be one of {RESIDUAL_LAWS}, got {self.residual!r}")
-        if not (isinstance(self.residual_scale, int | float) and not isinstance(self.residual_scale, bool)
-                and np.isfinite(self.residual_scale) and self.residual_scale > 0):
-            raise ValueError(f"residual_scale must be a finite number > 0, got {self.residual_scale!r}")
+        as_scalar(self.residual_scale, "residual_scale", low=0.0, low_open=True)
         self._preset()  # checks the preset name
 
     @property

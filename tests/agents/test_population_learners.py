@@ -71,9 +71,11 @@ def test_residual_actions_zero_correction_plays_the_base(law):
         np.testing.assert_allclose(np.stack(Xs), X_lqr, atol=1e-9 * np.abs(X_lqr).max())
     with pytest.raises(ValueError, match="residual"):
         SharedTask(3, residual="nash")
-    for bad in (0.0, -0.1, float("nan"), float("inf"), True):
+    for bad in (0.0, -0.1, float("nan"), float("inf")):
         with pytest.raises(ValueError, match="residual_scale"):
             SharedTask(3, residual=law, residual_scale=bad)
+    with pytest.raises(TypeError, match="residual_scale"):  # a bool is not a number (the project's scalar check)
+        SharedTask(3, residual=law, residual_scale=True)
 
 
 def test_residual_task_explores_with_the_profiles_residual_std():
