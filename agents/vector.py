@@ -471,7 +471,10 @@ class SharedSB3VecEnv(_Lockstep):
         self._k = 0
         self._end = min(int(base.max_cycles), self._core.steps)
         self._phi = None
-        self._clip_key, self._clip_needed = None, True
+        # the env's own clip to its (read-only) action_bound can change a control unless every control is
+        # b · clip(a, −1, 1) with |b| ≤ that bound
+        self._env_clips = base.clip_actions and not (self._bound is not None and self._action_maps[0] is None
+                                                     and bool(np.all(np.abs(self._bound) <= base.action_bound)))
         self.last_step: dict[str, np.ndarray] = {}
 
     def _row_means(self, X: np.ndarray) -> np.ndarray:
@@ -512,15 +515,6 @@ class SharedSB3VecEnv(_Lockstep):
             mean = mean.repeat(self.n_agents, axis=0)
         return self._obs.build(X, k, mean)
 
-    def _env_clips(self, bound: np.ndarray) -> bool:
-        """Whether the env's clip to its (read-only) ``action_bound`` can change a control: not when every
-        control is b · clip(a, −1, 1) with |b| ≤ the bound (cached per bound array)."""
-        if bound is not self._clip_key:
-            self._clip_key = bound
-            self._clip_needed = not (self._bound is not None and self._action_maps[0] is None
-                                     and bool(np.all(np.abs(self._bound) <= bound)))
-        return self._clip_needed
-
     def step_wait(self):
         X = self._X
         if X is None:
@@ -539,7 +533,7 @@ class SharedSB3VecEnv(_Lockstep):
             np.minimum(U, 1.0, out=U)
             np.maximum(U, -1.0, out=U)
             U *= self._bound_rows
-        if base.clip_actions and self._env_clips(base.action_bound):  # the env's own clip to its bound
+        if self._env_clips:  # the env's own clip to its bound
             np.minimum(U, base.action_bound, out=U)
             np.maximum(U, -base.action_bound, out=U)
         social, control = core.stage_cost(X, U, self._mean.repeat(self.n_agents, axis=0))
