@@ -385,14 +385,19 @@ def make_shared_vec_env(task: SharedTask, n_envs: int = 1, seed: int | None = No
     return venv
 
 
+def _shared_layout(game, observation: str) -> ObservationLayout:
+    """The observation layout of every agent of ``collective_choice_v0`` in mode ``observation`` (with the type
+    one-hot of a game with several types): what the shared learners see."""
+    from .policies import _one_hot_types
+
+    return ObservationLayout.for_mode(observation, game.n, game.l, game.steps, n_types=_one_hot_types(game))
+
+
 class SharedPolicy(Policy):
     """The learned shared policy as a :class:`Policy`: obs → VecNormalize stats → PPO mean → b · a."""
 
     def __init__(self, game, model, vecnorm, observation: str, bound, base=None, residual_scale=1.0):
-        from .policies import _one_hot_types
-
-        layout = ObservationLayout.for_mode(observation, game.n, game.l, game.steps, n_types=_one_hot_types(game))
-        super().__init__(game, layout=layout)
+        super().__init__(game, layout=_shared_layout(game, observation))
         self.model = model
         self.vecnorm = vecnorm
         self.observation = observation
@@ -525,7 +530,7 @@ def train_shared(task: SharedTask, profile: str | TrainingProfile = "quick", see
     if algo == "mappo":
         from .mean_critic import MeanCriticPolicy
 
-        layout = ObservationLayout.from_env(task.make_env(scaled=False).unwrapped)
+        layout = _shared_layout(task.game(), task.observation)
         kw["policy_kwargs"]["actor_hidden"] = list(range(layout.mean_start, layout.mean_start + layout.n))
         policy = MeanCriticPolicy
     gamma = kw.get("gamma", 1.0)
