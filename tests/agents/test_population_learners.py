@@ -203,32 +203,6 @@ def test_nonuniform_zero_residual_plays_the_typed_base_law(law):
     np.testing.assert_allclose(np.stack(Xs), X_ref, rtol=0, atol=1e-9 * np.abs(X_ref).max())
 
 
-def test_nonuniform_shaping_telescopes():
-    """Typed no-social shaping: Σ_k shaped rewards = −J_i + min_j V_{θ_i j}(x_i0), V by least squares (per type)."""
-    from tests.agents.test_policies import open_loop_lqr
-
-    task = SharedTask(n_agents=4, preset="paper_binary_preferences", steps=10, shaping="no_social")
-    env = task.make_env()
-    env.reset(seed=5)
-    base = env.unwrapped
-    game, types = base.game, np.array(base.agent_types)
-    assert 0 < types.sum() < 4
-    X0 = np.array(base.states)
-    rng = np.random.default_rng(1)
-    total = np.zeros(4)
-    X, U = [X0], []
-    while env.agents:
-        acts = {a: rng.uniform(-0.3, 0.3, size=2) for a in env.agents}
-        U.append(np.stack([task.action_scale * acts[a] for a in base.possible_agents]))
-        _, rew, _, _, _ = env.step(acts)
-        total += np.array([rew[a] for a in base.possible_agents])
-        X.append(np.array(base.states))
-    J = game.cost(np.stack(X), np.stack(U), agent_types=types)
-    V0 = np.array([min(open_loop_lqr(game.type_game(int(th), M=float(game.M[th, j])), x, game.targets[j])[1]
-                       for j in range(game.l)) for x, th in zip(X0, types, strict=True)])
-    np.testing.assert_allclose(total, -J + V0, rtol=1e-9, atol=1e-8 * np.abs(J).max())
-
-
 def test_rl_fictitious_play_plumbing():
     r = rl_fictitious_play(4, iterations=2, profile="test", timesteps=256, steps=12)
     c = r.curve

@@ -58,18 +58,16 @@ def test_shared_save_load_identical_actions(learner, tmp_path):
         np.testing.assert_array_equal(back.policy().control(k, X), learner.policy().control(k, X))
 
 
-def test_shared_shaping_telescopes():
-    """Σ_k shaped rewards = −J_i + min_j V⁰_0(x_i0), V⁰ the q = 0 LQR cost by least squares (independent)."""
-    from tests.agents.test_policies import open_loop_lqr
-
-    task = SharedTask(n_agents=3, steps=20, shaping="no_social")
+def _shaped_random_episode(task, N: int, seed: int):
+    """One episode of ``task``'s shaped env under small random actions: (Σ_k shaped rewards (N,), J (N,), X0, types)."""
     env = task.make_env()
-    env.reset(seed=4)
+    env.reset(seed=seed)
     base = env.unwrapped
     game = base.game
+    types = np.array(base.agent_types) if game.n_types > 1 else None
     X0 = np.array(base.states)
     rng = np.random.default_rng(1)
-    total = np.zeros(3)
+    total = np.zeros(N)
     X, U = [X0], []
     while env.agents:
         acts = {a: rng.uniform(-0.3, 0.3, size=2) for a in env.agents}
@@ -77,6 +75,29 @@ def test_shared_shaping_telescopes():
         _, rew, _, _, _ = env.step(acts)
         total += np.array([rew[a] for a in base.possible_agents])
         X.append(np.array(base.states))
-    J = game.cost(np.stack(X), np.stack(U))
+    kw = {} if types is None else {"agent_types": types}
+    return total, game.cost(np.stack(X), np.stack(U), **kw), X0, types
+
+
+def test_shared_shaping_telescopes():
+    """Σ_k shaped rewards = −J_i + min_j V⁰_0(x_i0), V⁰ the q = 0 LQR cost by least squares (independent)."""
+    from tests.agents.test_policies import open_loop_lqr
+
+    task = SharedTask(n_agents=3, steps=20, shaping="no_social")
+    total, J, X0, _ = _shaped_random_episode(task, 3, seed=4)
+    game = task.game()
     V0 = np.array([min(open_loop_lqr(game, x, p)[1] for p in game.targets) for x in X0])
     np.testing.assert_allclose(total, -J + V0, rtol=1e-9, atol=1e-8)
+
+
+def test_nonuniform_shaping_telescopes():
+    """Typed no-social shaping: Σ_k shaped rewards = −J_i + min_j V_{θ_i j}(x_i0), V by least squares (per type)."""
+    from tests.agents.test_policies import open_loop_lqr
+
+    task = SharedTask(n_agents=4, preset="paper_binary_preferences", steps=10, shaping="no_social")
+    total, J, X0, types = _shaped_random_episode(task, 4, seed=5)
+    assert 0 < types.sum() < 4
+    game = task.game()
+    V0 = np.array([min(open_loop_lqr(game.type_game(int(th), M=float(game.M[th, j])), x, game.targets[j])[1]
+                       for j in range(game.l)) for x, th in zip(X0, types, strict=True)])
+    np.testing.assert_allclose(total, -J + V0, rtol=1e-9, atol=1e-8 * np.abs(J).max())
