@@ -17,6 +17,7 @@ from stable_baselines3.common.env_checker import check_env
 from envs.deviation import ENV_ID, MODES, CollectiveChoiceDeviationEnv
 from equilibrium import Empirical, Game, Gaussian
 from equilibrium.presets import preset
+from tests.envs.open_loop_others import OpenLoopOthers
 
 
 def play(env, actions=None, policy=None):
@@ -205,22 +206,9 @@ def test_action_scaling_and_clipping():
 def test_others_given_policy():
     """Others playing open-loop random controls (any fixed policies)."""
 
-    class OpenLoop:
-        def __init__(self, game, seed):
-            self.game = game
-            self.U = np.random.default_rng(seed).normal(size=(game.steps, 8, game.m))
-
-        def rollout(self, X0, *, game=None, agent_types=None):
-            game = self.game if game is None else game
-            X = np.empty((game.steps + 1, X0.shape[0], game.n))
-            X[0] = X0
-            for k in range(game.steps):
-                X[k + 1] = game.step(X[k], self.U[k])
-            return X, self.U
-
     game = Game(np.eye(2), np.eye(2), [[-5.0, 0.0], [5.0, 0.0]], q=2.0, steps=15)
     pop = Gaussian([0.0, 1.0], np.eye(2))
-    others = OpenLoop(game, 0)
+    others = OpenLoopOthers(game, 8, 0)
     env = CollectiveChoiceDeviationEnv(n_agents=8, game=game, population=pop, others=others, action_scale=50.0)
     X0 = pop.sample(8, np.random.default_rng(3))
     X, U = others.rollout(X0, game=game)

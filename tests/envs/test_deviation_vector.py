@@ -21,6 +21,7 @@ from envs.deviation_vector import DeviationVectorEnv
 from equilibrium import Game, Gaussian
 from equilibrium.presets import preset
 from equilibrium.presets_nonuniform import nonuniform_preset
+from tests.envs.open_loop_others import OpenLoopOthers
 
 RTOL = 1e-12
 
@@ -153,21 +154,8 @@ def test_nonuniform_fixed_deviator_type():
 def test_others_policy():
     """``others=``: a policy with rollout(game, X0) (open-loop random controls), rolled out per episode."""
 
-    class OpenLoop:
-        def __init__(self, game, n, seed):
-            self.game = game
-            self.U = np.random.default_rng(seed).normal(size=(game.steps, n, game.m))
-
-        def rollout(self, X0, *, agent_types=None):
-            game = self.game
-            X = np.empty((game.steps + 1, X0.shape[0], game.n))
-            X[0] = X0
-            for k in range(game.steps):
-                X[k + 1] = game.step(X[k], self.U[k])
-            return X, self.U
-
     game = Game(np.eye(2), np.eye(2), [[-5.0, 0.0], [5.0, 0.0]], q=2.0, steps=12)
-    kw = dict(game=game, population=Gaussian([0.0, 1.0], np.eye(2)), n_agents=6, others=OpenLoop(game, 6, 0),
+    kw = dict(game=game, population=Gaussian([0.0, 1.0], np.eye(2)), n_agents=6, others=OpenLoopOthers(game, 6, 0),
               action_scale=50.0, observation="target")
     assert_same_episodes(kw, B=4, episodes=2)
 
