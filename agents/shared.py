@@ -36,6 +36,7 @@ from gymnasium import spaces
 from pettingzoo.utils import BaseParallelWrapper
 
 from equilibrium import Empirical
+from equilibrium._validation import as_scalar
 from equilibrium.presets import preset as get_preset
 
 from . import _sb3
@@ -114,9 +115,7 @@ class ResidualActions(ScaledActions):
     def __init__(self, env, base, scale=None, residual_scale=0.1):
         super().__init__(env, scale)
         self.base = base
-        self.rho = float(residual_scale)
-        if not self.rho > 0:
-            raise ValueError(f"residual_scale must be > 0, got {residual_scale!r}")
+        self.rho = as_scalar(residual_scale, "residual_scale", low=0.0, low_open=True)
         self._typed = env.unwrapped.game.n_types > 1  # one type: the base is called as given (any f)
 
     def controls(self, k: int, X: np.ndarray, A: np.ndarray, *, agent_types=None) -> np.ndarray:
@@ -281,9 +280,7 @@ class SharedTask:
             raise ValueError(f"observation must be 'local' or 'mean', got {self.observation!r}")
         if self.residual not in RESIDUAL_LAWS:
             raise ValueError(f"residual must be one of {RESIDUAL_LAWS}, got {self.residual!r}")
-        if not (isinstance(self.residual_scale, int | float) and not isinstance(self.residual_scale, bool)
-                and np.isfinite(self.residual_scale) and self.residual_scale > 0):
-            raise ValueError(f"residual_scale must be a finite number > 0, got {self.residual_scale!r}")
+        as_scalar(self.residual_scale, "residual_scale", low=0.0, low_open=True)
         self._preset()  # checks the preset name
 
     @property
@@ -388,14 +385,19 @@ def make_shared_vec_env(task: SharedTask, n_envs: int = 1, seed: int | None = No
     return venv
 
 
+def _shared_layout(game, observation: str) -> ObservationLayout:
+    """The observation layout of every agent of ``collective_choice_v0`` in mode ``observation`` (with the type
+    one-hot of a game with several types): what the shared learners see."""
+    from .policies import _one_hot_types
+
+    return ObservationLayout.for_mode(observation, game.n, game.l, game.steps, n_types=_one_hot_types(game))
+
+
 class SharedPolicy(Policy):
     """The learned shared policy as a :class:`Policy`: obs → VecNormalize stats → PPO mean → b · a."""
 
     def __init__(self, game, model, vecnorm, observation: str, bound, base=None, residual_scale=1.0):
-        from .policies import _one_hot_types
-
-        layout = ObservationLayout.for_mode(observation, game.n, game.l, game.steps, n_types=_one_hot_types(game))
-        super().__init__(game, layout=layout)
+        super().__init__(game, layout=_shared_layout(game, observation))
         self.model = model
         self.vecnorm = vecnorm
         self.observation = observation
@@ -528,7 +530,7 @@ def train_shared(task: SharedTask, profile: str | TrainingProfile = "quick", see
     if algo == "mappo":
         from .mean_critic import MeanCriticPolicy
 
-        layout = ObservationLayout.from_env(task.make_env(scaled=False).unwrapped)
+        layout = _shared_layout(task.game(), task.observation)
         kw["policy_kwargs"]["actor_hidden"] = list(range(layout.mean_start, layout.mean_start + layout.n))
         policy = MeanCriticPolicy
     gamma = kw.get("gamma", 1.0)

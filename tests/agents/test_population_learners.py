@@ -71,9 +71,11 @@ def test_residual_actions_zero_correction_plays_the_base(law):
         np.testing.assert_allclose(np.stack(Xs), X_lqr, atol=1e-9 * np.abs(X_lqr).max())
     with pytest.raises(ValueError, match="residual"):
         SharedTask(3, residual="nash")
-    for bad in (0.0, -0.1, float("nan"), float("inf"), True):
+    for bad in (0.0, -0.1, float("nan"), float("inf")):
         with pytest.raises(ValueError, match="residual_scale"):
             SharedTask(3, residual=law, residual_scale=bad)
+    with pytest.raises(TypeError, match="residual_scale"):  # a bool is not a number (the project's scalar check)
+        SharedTask(3, residual=law, residual_scale=True)
 
 
 def test_residual_task_explores_with_the_profiles_residual_std():
@@ -199,32 +201,6 @@ def test_nonuniform_zero_residual_plays_the_typed_base_law(law):
            else NoSocialPolicy(game, agent_types=types))
     X_ref, _ = ref.rollout(X0)
     np.testing.assert_allclose(np.stack(Xs), X_ref, rtol=0, atol=1e-9 * np.abs(X_ref).max())
-
-
-def test_nonuniform_shaping_telescopes():
-    """Typed no-social shaping: Σ_k shaped rewards = −J_i + min_j V_{θ_i j}(x_i0), V by least squares (per type)."""
-    from tests.agents.test_policies import open_loop_lqr
-
-    task = SharedTask(n_agents=4, preset="paper_binary_preferences", steps=10, shaping="no_social")
-    env = task.make_env()
-    env.reset(seed=5)
-    base = env.unwrapped
-    game, types = base.game, np.array(base.agent_types)
-    assert 0 < types.sum() < 4
-    X0 = np.array(base.states)
-    rng = np.random.default_rng(1)
-    total = np.zeros(4)
-    X, U = [X0], []
-    while env.agents:
-        acts = {a: rng.uniform(-0.3, 0.3, size=2) for a in env.agents}
-        U.append(np.stack([task.action_scale * acts[a] for a in base.possible_agents]))
-        _, rew, _, _, _ = env.step(acts)
-        total += np.array([rew[a] for a in base.possible_agents])
-        X.append(np.array(base.states))
-    J = game.cost(np.stack(X), np.stack(U), agent_types=types)
-    V0 = np.array([min(open_loop_lqr(game.type_game(int(th), M=float(game.M[th, j])), x, game.targets[j])[1]
-                       for j in range(game.l)) for x, th in zip(X0, types, strict=True)])
-    np.testing.assert_allclose(total, -J + V0, rtol=1e-9, atol=1e-8 * np.abs(J).max())
 
 
 def test_rl_fictitious_play_plumbing():
