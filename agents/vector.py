@@ -26,7 +26,8 @@ Two adapters, both one array step per call (no per-episode env objects, no per-a
   :class:`NotVectorizedError`, and ``make_shared_vec_env`` then takes the SuperSuit route.
 
 :class:`ArrayVecMonitor` is SB3's ``VecMonitor`` without its per-sub-env Python loop at every step (the same
-``episode`` infos), the monitor of both routes of :func:`agents.shared.make_shared_vec_env`.
+``episode`` infos), the monitor of both routes of :func:`agents.shared.make_shared_vec_env` and of
+:func:`make_native_vec_env`.
 
 Normalization used by the project's learners: SB3's ``VecNormalize`` (observations, and rewards with
 ``norm_reward``) on top of either adapter, its statistics frozen and saved with the model; the deviation env
@@ -124,7 +125,7 @@ class _Lockstep(VecEnv):
 
 class ArrayVecMonitor(VecMonitor):
     """SB3's ``VecMonitor`` with its bookkeeping as array operations (used by
-    :func:`agents.shared.make_shared_vec_env` on both of its routes).
+    :func:`agents.shared.make_shared_vec_env` on both of its routes and by :func:`make_native_vec_env`).
 
     ``VecMonitor.step_wait`` visits every sub-env in a Python loop at every step; here the returns and lengths
     are accumulated as arrays (as VecMonitor does), and only the sub-envs whose episode ended get VecMonitor's
@@ -344,9 +345,9 @@ def native_supported(task) -> bool:
 
 
 def make_native_vec_env(task, n_envs: int, *, reward_scale: float = 1.0):
-    """The native route of :func:`agents.deviators.make_vec_env`: VecMonitor (true returns) then the reward
-    scale over :class:`DeviationSB3VecEnv` over the task's vectorized forms over the vector deviation env
-    (oracle off, autoreset DISABLED)."""
+    """The native route of :func:`agents.deviators.make_vec_env`: a VecMonitor (:class:`ArrayVecMonitor`, true
+    returns) then the reward scale over :class:`DeviationSB3VecEnv` over the task's vectorized forms over the
+    vector deviation env (oracle off, autoreset DISABLED)."""
     from envs.deviation_vector import DeviationVectorEnv
 
     if not native_supported(task):
@@ -362,7 +363,7 @@ def make_native_vec_env(task, n_envs: int, *, reward_scale: float = 1.0):
             venv = VectorEquilibriumFeatures(venv)
         if task.shaping:
             venv = VectorPotentialShaping(venv)
-    out = VecMonitor(DeviationSB3VecEnv(venv))
+    out = ArrayVecMonitor(DeviationSB3VecEnv(venv))
     if reward_scale != 1.0:
         out = _VecScaleReward(out, reward_scale)
     return out
