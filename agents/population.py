@@ -35,6 +35,7 @@ import numpy as np
 from equilibrium.oracle.policy import policy_rollout
 
 from . import _sb3
+from .forms import closed_loop_control
 from .policies import ObservationLayout, Policy, TrackingPolicy
 
 __all__ = ["ClosedLoopTracking", "PolicyOthers", "SB3PopulationPolicy", "exploitability_callback", "observations",
@@ -141,10 +142,7 @@ class ClosedLoopTracking:
         return ClosedLoopTracking(self.policy, agent_types=agent_types)
 
     def __call__(self, k: int, X: np.ndarray, xbar: np.ndarray) -> np.ndarray:
-        p = self.policy
-        kw = {} if self.agent_types is None else {"agent_types": self.agent_types}
-        j = np.argmin(p.values(k, X, **kw), axis=1)
-        return p.target_controls(k, X, **kw)[np.arange(X.shape[0]), j]
+        return closed_loop_control(self.policy, k, X, agent_types=self.agent_types)
 
 
 class PolicyOthers:
